@@ -1,0 +1,1 @@
+"""File formats: Kinect XML takes, BVH, importers for other skeleton data."""

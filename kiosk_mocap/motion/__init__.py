@@ -1,0 +1,1 @@
+"""Motion maths on numpy arrays: rotations, bone lengths, spaces, resampling."""
