@@ -12,7 +12,7 @@ J = JOINT_INDEX
 def solve_and_rebuild(positions, states, symmetric=True):
     rest = estimate_rest_skeleton(positions, states, symmetric=symmetric)
     local = local_rotations(global_rotations(positions, rest.offsets))
-    return rest, local, forward_kinematics(positions[:, 0], local, rest.offsets)
+    return rest, local, forward_kinematics(positions[:, 0], local, rest.offsets)[:, :20]
 
 
 def test_a_rigid_skeleton_is_reproduced_exactly():
@@ -41,7 +41,7 @@ def test_rotations_are_proper_and_zero_rotation_is_an_upright_t_pose():
     states = np.full(character.shape[:2], TrackingState.TRACKED, dtype=np.uint8)
     rest, local, _ = solve_and_rebuild(character, states)
     np.testing.assert_allclose(np.linalg.det(local), 1.0, atol=1e-9)
-    tpose = forward_kinematics(np.zeros(3), np.broadcast_to(np.eye(3), (20, 3, 3)), rest.offsets)
+    tpose = forward_kinematics(np.zeros(3), np.broadcast_to(np.eye(3), (24, 3, 3)), rest.offsets)
     assert tpose[J["Head"], 1] > tpose[J["ShoulderCenter"], 1] > tpose[J["Spine"], 1] > tpose[J["HipCenter"], 1]
     assert tpose[J["FootLeft"], 1] < tpose[J["KneeLeft"], 1] < tpose[J["HipLeft"], 1]
     # Arms straight out along +-X, the character's left on +X, feet pointing forward (+Z).

@@ -1,0 +1,168 @@
+"""Take -> BVH: fix the skeleton, solve rotations, resample to a fixed rate, write, and measure.
+
+The take's frames are processed in chunks, so memory beyond the take itself stays flat however
+long it is. The accuracy figures come from forward kinematics of exactly the numbers written to
+the file (rounded as printed), compared with the take's Tracked joints at the same instants.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .formats.atomic import atomic_output
+from .formats.bvh_write import PROFILES, BvhWriter
+from .motion.rest_pose import NotEnoughData, RestSkeleton, estimate_rest_skeleton, fill_untracked
+from .motion.rotations import euler_to_matrix, matrix_to_euler, matrix_to_quat, quat_to_matrix, slerp, continuous_euler
+from .motion.solve import (forward_kinematics, global_rotations, hinge_references, local_rotations,
+                           rig_offsets, smooth_hinges)
+from .motion.space import camera_to_character_rotation, floor_height, to_character
+from .motion.timing import dropped_frames, measured_frame_rate, nearest_common_rate
+from .skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, Take, TrackingState
+
+UNITS = {"cm": (100.0, 4), "m": (1.0, 6), "mm": (1000.0, 3)}  # scale from metres, decimals
+FEET = [JOINT_INDEX["FootLeft"], JOINT_INDEX["FootRight"]]
+CHUNK_FRAMES = 4096
+
+
+@dataclass
+class ConversionReport:
+    frames_in: int
+    frames_out: int
+    fps: float
+    duration: float
+    dropped_frames: int
+    units: str
+    profile: str
+    rest: RestSkeleton
+    floor_height: float               # metres, in levelled camera space
+    filled_joint_frames: int          # NotTracked joint samples filled from their neighbours
+    errors_mm: np.ndarray = field(repr=False)    # (frames_out, 20) float32, NaN where not measured
+
+    def joint_error_table(self) -> list[tuple[str, int, float, float, float]]:
+        """(joint, samples, mean, 95th percentile, max) position error in mm per joint."""
+        rows = []
+        for j, name in enumerate(JOINT_NAMES):
+            e = self.errors_mm[:, j]
+            e = e[np.isfinite(e)]
+            if e.size:
+                rows.append((name, e.size, float(e.mean()), float(np.percentile(e, 95)), float(e.max())))
+            else:
+                rows.append((name, 0, float("nan"), float("nan"), float("nan")))
+        return rows
+
+    @property
+    def max_error_mm(self) -> float:
+        e = self.errors_mm[np.isfinite(self.errors_mm)]
+        return float(e.max()) if e.size else float("nan")
+
+
+def output_grid(times: np.ndarray, fps: float) -> np.ndarray:
+    """Instants of a fixed-rate output spanning the take: first frame at the take's first."""
+    count = int(np.floor((times[-1] - times[0]) * fps + 1e-6)) + 1
+    return times[0] + np.arange(count) / fps
+
+
+def _brackets(times: np.ndarray, instants: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each instant, the source frame before it and the fraction of the way to the next."""
+    if len(times) == 1:
+        return np.zeros(len(instants), dtype=np.int64), np.zeros(len(instants))
+    before = np.clip(np.searchsorted(times, instants, side="right") - 1, 0, len(times) - 2)
+    span = times[before + 1] - times[before]
+    fraction = np.clip((instants - times[before]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+    return before, fraction
+
+
+def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humanik",
+                 units: str = "cm", fps: float | None = None, symmetric: bool = True,
+                 source: str | None = None) -> ConversionReport:
+    """Write `take` as BVH to `out_path` (atomically) and report how faithful the file is.
+
+    The take's positions array is filled in place where joints were NotTracked.
+    """
+    if profile not in PROFILES:
+        raise InputError(f"unknown profile {profile!r}", hint=f"choose one of {', '.join(PROFILES)}")
+    if units not in UNITS:
+        raise InputError(f"unknown units {units!r}", hint=f"choose one of {', '.join(UNITS)}")
+    if len(take) == 0:
+        raise InputError("the take has no frames", path=source)
+    times, positions, states = take.times, take.positions, take.states
+    if np.any(np.diff(times) < 0):
+        raise InputError("frame times go backwards", path=source)
+    seen_any = states != TrackingState.NOT_TRACKED
+    if not seen_any.any():
+        raise InputError("no joint is tracked in any frame: there is no motion to convert", path=source)
+    never = np.flatnonzero(~seen_any.any(axis=0))
+    if never.size:
+        raise InputError("these joints are never tracked in the take: "
+                         + ", ".join(JOINT_NAMES[j] for j in never), path=source,
+                         hint="a BVH skeleton needs every joint seen at least once")
+    filled = int((~seen_any).sum())
+    fill_untracked(times, positions, states)
+    try:
+        rest = estimate_rest_skeleton(positions, states, symmetric=symmetric)
+    except NotEnoughData as exc:
+        raise InputError(str(exc), path=source) from exc
+
+    rotation = camera_to_character_rotation(take.gravity())
+    feet_levelled = (positions[:, FEET] @ rotation.T)[..., 1]
+    floor = floor_height(feet_levelled, states[:, FEET] == TrackingState.TRACKED)
+    if not np.isfinite(floor):
+        # Feet never tracked: stand the T-pose's feet on the floor under the median hip height.
+        rest_heights = np.zeros(JOINT_COUNT)
+        for j in range(1, JOINT_COUNT):
+            rest_heights[j] = rest_heights[PARENTS[j]] + rest.offsets[j, 1]
+        hips = (positions[:, 0] @ rotation.T)[:, 1]
+        floor = float(np.median(hips) + rest_heights[FEET].min())
+
+    rate = fps or (nearest_common_rate(measured_frame_rate(times)) if len(times) > 1 else 30.0)
+    if not (0 < rate <= 1000):
+        raise InputError(f"frame rate {rate} is out of range", hint="use --fps between 1 and 1000")
+    scale, decimals = UNITS[units]
+    chosen = PROFILES[profile]
+    grid = output_grid(times, rate)
+    errors = np.full((len(grid), JOINT_COUNT), np.nan, dtype=np.float32)
+    offsets = rig_offsets(rest.offsets) * scale
+    order = chosen.rotation_order
+
+    # Limb hinges look at neighbouring frames, so they are found for the whole take first (they
+    # do not depend on the turn into character space: they live in the torso's own frames).
+    hinges = np.concatenate([hinge_references(positions[i:i + CHUNK_FRAMES], rest.offsets)
+                             for i in range(0, len(times), CHUNK_FRAMES)])
+    hinges = smooth_hinges(hinges, times)
+
+    with atomic_output(out_path, "wb") as stream:
+        writer = BvhWriter(stream, chosen, offsets, len(grid), 1.0 / rate, decimals)
+        previous = None
+        for start in range(0, len(grid), CHUNK_FRAMES):
+            instants = grid[start:start + CHUNK_FRAMES]
+            before, fraction = _brackets(times, instants)
+            first, last = before[0], min(before[-1] + 1, len(times) - 1)
+            chunk = to_character(positions[first:last + 1], rotation, floor, scale)
+            local = local_rotations(global_rotations(chunk, offsets[:JOINT_COUNT], hinges[first:last + 1]),
+                                    chosen.parents)
+            quats = matrix_to_quat(local)
+            i0, i1 = before - first, np.minimum(before + 1, len(times) - 1) - first
+            blended = slerp(quats[i0], quats[i1], fraction[:, None])
+            root = chunk[i0, 0] + (chunk[i1, 0] - chunk[i0, 0]) * fraction[:, None]
+            euler = continuous_euler(matrix_to_euler(quat_to_matrix(blended), order), previous)
+            previous = euler[-1]
+            # Measure what the file will say: the numbers as printed.
+            root, euler = np.round(root, decimals), np.round(euler, decimals)
+            writer.write(root, euler)
+            rebuilt = forward_kinematics(root, euler_to_matrix(euler, order), offsets, chosen.parents)[:, :JOINT_COUNT]
+            expected = chunk[i0] + (chunk[i1] - chunk[i0]) * fraction[:, None, None]
+            measured = ((states[first + i0] == TrackingState.TRACKED)
+                        & (states[first + i1] == TrackingState.TRACKED))
+            error = np.linalg.norm(rebuilt - expected, axis=-1) * (1000.0 / scale)
+            errors[start:start + len(instants)] = np.where(measured, error, np.nan)
+        writer.close()
+
+    return ConversionReport(
+        frames_in=len(times), frames_out=len(grid), fps=rate, duration=take.duration,
+        dropped_frames=dropped_frames(times) if len(times) > 2 else 0, units=units,
+        profile=profile, rest=rest, floor_height=floor, filled_joint_frames=filled,
+        errors_mm=errors)
