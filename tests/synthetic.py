@@ -36,9 +36,10 @@ def body_offsets(scale: float = 1.0, asymmetry: float = 0.0) -> np.ndarray:
     return off * scale
 
 
-def smooth_angles(rng: np.random.Generator, frames: int, amplitude: float) -> np.ndarray:
-    """(frames, 20, 3) Euler angles in degrees: a few sines per joint, so motion is smooth."""
-    t = np.arange(frames)[:, None, None] / 30.0
+def smooth_angles(rng: np.random.Generator, times: np.ndarray, amplitude: float) -> np.ndarray:
+    """(frames, 20, 3) Euler angles in degrees: a sine per joint and axis, so motion is smooth
+    and can be evaluated at any instant."""
+    t = times[:, None, None]
     freq = rng.uniform(0.1, 1.0, (1, 20, 3))
     phase = rng.uniform(0, 2 * np.pi, (1, 20, 3))
     return amplitude * np.sin(2 * np.pi * freq * t + phase)
@@ -61,11 +62,11 @@ def fk(root: np.ndarray, euler_zxy: np.ndarray, offsets: np.ndarray) -> np.ndarr
     return positions
 
 
-def anatomical(euler: np.ndarray) -> np.ndarray:
+def anatomical(euler: np.ndarray, amplitude: float) -> np.ndarray:
     """Make elbows and knees hinges that bend one way only, as real ones do: an elbow turns the
     forearm forward by 10-110 degrees, a knee the shin backward by 5-75 degrees."""
     euler = euler.copy()
-    bend = euler / np.abs(euler).max()
+    bend = euler / amplitude   # each in [-1, 1]
     for side, sign in (("Left", -1.0), ("Right", 1.0)):
         elbow, knee = J["Elbow" + side], J["Knee" + side]
         euler[:, elbow] = [0.0, 0.0, 0.0]
@@ -78,17 +79,20 @@ def anatomical(euler: np.ndarray) -> np.ndarray:
 
 
 def rigid_take(frames: int = 300, seed: int = 0, fps: float = 30.0, asymmetry: float = 0.0,
-               amplitude: float = 35.0, hinges: bool = False) -> tuple[Take, np.ndarray]:
+               amplitude: float = 35.0, hinges: bool = False,
+               times: np.ndarray | None = None) -> tuple[Take, np.ndarray]:
     """A take in camera space that a fixed skeleton made, and its positions in character space
-    (metres). With `hinges`, elbows and knees move like real ones (see `anatomical`)."""
+    (metres). With `hinges`, elbows and knees move like real ones (see `anatomical`); `times`
+    samples the same motion at other instants (default: `frames` at `fps`)."""
     rng = np.random.default_rng(seed)
     offsets = body_offsets(rng.uniform(0.9, 1.1), asymmetry)
-    euler = smooth_angles(rng, frames, amplitude)
+    t = np.arange(frames) / fps if times is None else np.asarray(times, dtype=np.float64)
+    frames = len(t)
+    euler = smooth_angles(rng, t, amplitude)
     if hinges:
-        euler = anatomical(euler)
+        euler = anatomical(euler, amplitude)
     euler[:, 0, 0] = 0.0   # keep the pelvis roughly upright, heading free
     euler[:, 0, 1] *= 0.3
-    t = np.arange(frames) / fps
     root = np.stack([0.3 * np.sin(0.5 * t), 0.95 + 0.03 * np.sin(2 * t), 0.4 * np.cos(0.3 * t)], axis=1)
     character = fk(root, euler, offsets)
     # Character -> camera: turn 180 degrees about Y, stand 2.5 m in front of a sensor 0.8 m up.
