@@ -1,0 +1,96 @@
+"""The shared `--sensor auto|kinect|virtual|replay:DIR` command-line option."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from dataclasses import dataclass
+
+from ..errors import InputError
+from .kinect import Kinect, NoKinect, find_kinects
+from .transport import Transport, UsbError, UsbUnavailable
+
+SENSOR_HELP = ("where depth comes from: 'auto' (a real Kinect if one is plugged in, otherwise "
+               "the virtual one), 'kinect', 'virtual' (built-in test pattern) or 'replay:DIR' "
+               "(the virtual Kinect replaying a fakenect recording)")
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    kind: str                 # "auto", "kinect", "virtual" or "replay"
+    path: str | None = None
+
+    def __str__(self) -> str:
+        return f"replay:{self.path}" if self.kind == "replay" else self.kind
+
+
+def parse_sensor_spec(text: str) -> SensorSpec:
+    if text in ("auto", "kinect", "virtual"):
+        return SensorSpec(text)
+    if text.startswith("replay:") and len(text) > len("replay:"):
+        path = text[len("replay:"):]
+        return SensorSpec("replay", path)
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is not a sensor: use auto, kinect, virtual or replay:DIR")
+
+
+def add_sensor_argument(parser: argparse.ArgumentParser, default: str = "auto") -> None:
+    parser.add_argument("--sensor", type=parse_sensor_spec, default=parse_sensor_spec(default),
+                        metavar="auto|kinect|virtual|replay:DIR", help=SENSOR_HELP)
+
+
+@dataclass
+class SensorChoice:
+    transport: Transport
+    kind: str                 # "kinect", "virtual" or "replay"
+    description: str
+    virtual: object | None = None      # the VirtualKinect, when it is one
+
+    def open(self, **kwargs) -> Kinect:
+        return Kinect.open(self.transport, **kwargs)
+
+    def close(self) -> None:
+        self.transport.close()
+
+
+def _virtual(spec: SensorSpec, realtime: bool) -> SensorChoice:
+    from .sources import FakenectSource, TestPattern
+    from .virtual import VirtualKinect, VirtualTransport
+    if spec.kind == "replay":
+        if not os.path.isdir(spec.path):
+            raise InputError("is not a folder, so there is nothing to replay", path=spec.path,
+                             hint="give a fakenect recording folder (the one with INDEX.txt)")
+        source = FakenectSource(spec.path)
+        vk = VirtualKinect(source=source, realtime=realtime)
+        return SensorChoice(VirtualTransport(vk), "replay",
+                            f"the virtual Kinect replaying {spec.path}", vk)
+    vk = VirtualKinect(source=TestPattern(), realtime=realtime)
+    return SensorChoice(VirtualTransport(vk), "virtual",
+                        "the virtual Kinect (built-in test pattern)", vk)
+
+
+def choose_sensor(spec: SensorSpec, realtime: bool = True, say=None) -> SensorChoice:
+    """Resolve --sensor. `auto` says plainly when it falls back to the virtual Kinect."""
+    say = say or (lambda text: print(text, file=sys.stderr))
+    if spec.kind in ("virtual", "replay"):
+        return _virtual(spec, realtime)
+    from .libusb import LibusbTransport
+    transport = LibusbTransport()
+    try:
+        units = find_kinects(transport)
+        problem = None if units else "no Kinect v1 was found on USB"
+    except UsbUnavailable as exc:
+        units, problem = [], exc.message
+    except UsbError as exc:
+        units, problem = [], exc.message
+    if units:
+        return SensorChoice(transport, "kinect", f"the Kinect at {units[0].camera.location}")
+    transport.close()
+    if spec.kind == "kinect":
+        raise NoKinect(f"--sensor kinect: {problem}",
+                       hint="plug the Kinect in (with its own power supply) and run "
+                            "`kiosk-mocap devices`, or use --sensor virtual")
+    choice = _virtual(SensorSpec("virtual"), realtime)
+    say(f"{problem}; using {choice.description} instead")
+    return choice

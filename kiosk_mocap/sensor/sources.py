@@ -1,0 +1,111 @@
+"""Frame sources for the virtual Kinect: what its depth camera 'sees'.
+
+A source is any object with `frames()` yielding `SourceFrame`s and an optional `calibration`
+(the one the frames were made with, so the virtual device reports it). Raw 11-bit frames go on
+the wire as they are; millimetre frames (a rendered performer) are turned into disparities with
+the device's own calibration first.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .depth import DepthCalibration
+from .protocol import HEIGHT, RAW_NO_READING, WIDTH
+
+RAW11 = "raw11"
+MM = "mm"
+
+
+@dataclass(frozen=True)
+class SourceFrame:
+    depth: np.ndarray            # (480, 640) uint16
+    units: str = RAW11           # RAW11 (disparity 0..2047, 2047 = none) or MM (0 = none)
+    time_s: float | None = None  # the source's own clock, when it has one
+
+
+@runtime_checkable
+class FrameSource(Protocol):
+    name: str
+    calibration: DepthCalibration | None
+
+    def frames(self) -> Iterator[SourceFrame]: ...
+
+
+class TestPattern:
+    """A deterministic scene: a sloped floor-to-wall gradient, a box sweeping across, the
+    no-reading band the real sensor has along one edge, and a per-frame ripple so that no two
+    frames (and no two packets of a frame) carry the same bytes — stale or misplaced data shows.
+    """
+
+    __test__ = False     # not a pytest class
+    name = "test pattern"
+    calibration = None
+
+    def __init__(self, count: int | None = None, start: int = 0):
+        self.count = count
+        self.start = start
+        y, x = np.mgrid[0:HEIGHT, 0:WIDTH]
+        self._x, self._y = x, y
+        self._base = (820 + (y * 200) // HEIGHT + (x % 64) // 8).astype(np.int32)
+        self._base[:, :8] = RAW_NO_READING
+
+    def frame(self, i: int) -> np.ndarray:
+        raw = self._base.copy()
+        ripple = (self._x * 7 + self._y * 13 + i * 31) % 23
+        raw[:, 8:] += ripple[:, 8:]
+        cx = 40 + (i * 9) % (WIDTH - 200)
+        box = (self._x >= cx) & (self._x < cx + 120) & (self._y >= 120) & (self._y < 400)
+        raw[box] = 700 + (i % 50)
+        return np.minimum(raw, RAW_NO_READING).astype(np.uint16)
+
+    def frames(self) -> Iterator[SourceFrame]:
+        indices = itertools.count(self.start) if self.count is None else \
+            range(self.start, self.start + self.count)
+        for i in indices:
+            yield SourceFrame(self.frame(i), RAW11, i / 30.0)
+
+
+class ArraySource:
+    """Frames given as arrays (tests, or anything already in memory)."""
+
+    def __init__(self, frames: Iterable[np.ndarray], units: str = RAW11,
+                 calibration: DepthCalibration | None = None, loop: bool = False,
+                 name: str = "arrays"):
+        self._frames = list(frames)
+        self.units = units
+        self.calibration = calibration
+        self.loop = loop
+        self.name = name
+
+    def frames(self) -> Iterator[SourceFrame]:
+        while True:
+            for i, f in enumerate(self._frames):
+                yield SourceFrame(np.asarray(f, dtype=np.uint16), self.units, i / 30.0)
+            if not self.loop or not self._frames:
+                return
+
+
+class FakenectSource:
+    """A fakenect recording as the scene; loops like libfreenect's fakenect by default."""
+
+    def __init__(self, directory: str, loop: bool = True):
+        from ..formats.fakenect import FakenectReader
+        self.reader = FakenectReader(directory)
+        self.calibration = self.reader.calibration
+        self.loop = loop
+        self.name = f"fakenect recording {directory}"
+
+    def frames(self) -> Iterator[SourceFrame]:
+        while True:
+            first = None
+            for entry, raw in self.reader.depth_frames():
+                first = entry.walltime if first is None else first
+                yield SourceFrame(raw, RAW11, entry.walltime - first)
+            if not self.loop:
+                return
