@@ -25,7 +25,7 @@ from .skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, Take, Trac
 
 UNITS = {"cm": (100.0, 4), "m": (1.0, 6), "mm": (1000.0, 3)}  # scale from metres, decimals
 FEET = [JOINT_INDEX["FootLeft"], JOINT_INDEX["FootRight"]]
-CHUNK_FRAMES = 4096
+CHUNK_FRAMES = 1024
 
 
 @dataclass
@@ -61,8 +61,11 @@ class ConversionReport:
 
 
 def output_grid(times: np.ndarray, fps: float) -> np.ndarray:
-    """Instants of a fixed-rate output spanning the take: first frame at the take's first."""
-    count = int(np.floor((times[-1] - times[0]) * fps + 1e-6)) + 1
+    """Instants of a fixed-rate output spanning the take: first frame at the take's first.
+
+    A take recorded at nearly this rate (CMU's 120.0005 fps written as 120) keeps its last
+    frame: an instant up to 1% of a frame past the end still counts (it holds the last pose)."""
+    count = int(np.floor((times[-1] - times[0]) * fps + 0.01)) + 1
     return times[0] + np.arange(count) / fps
 
 

@@ -49,20 +49,23 @@ def _skew(v: np.ndarray) -> np.ndarray:
                      np.stack([-y, x, zero], -1)], -2)
 
 
+_AXIS_PLANES = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}
+
+
 def axis_rotation(axis: str, degrees: np.ndarray) -> np.ndarray:
     """Rotation matrices about one principal axis."""
+    if axis not in _AXIS_PLANES:
+        raise ValueError(f"unknown axis {axis!r}")
     a = np.radians(degrees)
     c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
-    if axis == "X":
-        rows = [[one, zero, zero], [zero, c, -s], [zero, s, c]]
-    elif axis == "Y":
-        rows = [[c, zero, s], [zero, one, zero], [-s, zero, c]]
-    elif axis == "Z":
-        rows = [[c, -s, zero], [s, c, zero], [zero, zero, one]]
-    else:
-        raise ValueError(f"unknown axis {axis!r}")
-    return np.stack([np.stack(r, -1) for r in rows], -2)
+    i, j = _AXIS_PLANES[axis]
+    m = np.zeros(np.shape(a) + (3, 3))
+    m[..., AXIS_INDEX[axis], AXIS_INDEX[axis]] = 1.0
+    m[..., i, i] = c
+    m[..., j, j] = c
+    m[..., i, j] = -s
+    m[..., j, i] = s
+    return m
 
 
 def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
@@ -127,29 +130,38 @@ def _angular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) from rotation matrices (Shepperd's method, vectorised)."""
+    """Unit quaternions (w, x, y, z) from rotation matrices, w >= 0.
+
+    Each component's size comes from the diagonal and its sign from the off-diagonal
+    difference (the "copysign" form): no branches, so it vectorises; a component near zero,
+    where that sign is uncertain, is near zero either way.
+    """
     m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
-    trace = m00 + m11 + m22
-    candidates = np.stack([
-        np.stack([1.0 + trace, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
-        np.stack([m[..., 2, 1] - m[..., 1, 2], 1.0 + m00 - m11 - m22, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1.0 - m00 + m11 - m22, m[..., 1, 2] + m[..., 2, 1]], -1),
-        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1.0 - m00 - m11 + m22], -1),
-    ], axis=-2)
-    # Each row is 4*q*q_k for a different k; the row with the largest diagonal term is the
-    # best conditioned.
-    pick = np.argmax(np.stack([trace, m00, m11, m22], -1), axis=-1)
-    q = np.take_along_axis(candidates, pick[..., None, None], axis=-2)[..., 0, :]
+    q = np.empty(m.shape[:-2] + (4,))
+    q[..., 0] = 1.0 + m00 + m11 + m22
+    q[..., 1] = 1.0 + m00 - m11 - m22
+    q[..., 2] = 1.0 - m00 + m11 - m22
+    q[..., 3] = 1.0 - m00 - m11 + m22
+    q = 0.5 * np.sqrt(np.maximum(q, 0.0))
+    q[..., 1] = np.copysign(q[..., 1], m[..., 2, 1] - m[..., 1, 2])
+    q[..., 2] = np.copysign(q[..., 2], m[..., 0, 2] - m[..., 2, 0])
+    q[..., 3] = np.copysign(q[..., 3], m[..., 1, 0] - m[..., 0, 1])
     return normalize(q)
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - w * z)
+    m[..., 0, 2] = 2 * (x * z + w * y)
+    m[..., 1, 0] = 2 * (x * y + w * z)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - w * x)
+    m[..., 2, 0] = 2 * (x * z - w * y)
+    m[..., 2, 1] = 2 * (y * z + w * x)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
 
 
 def continuous_quats(q: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:

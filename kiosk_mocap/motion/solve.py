@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ..skeleton import JOINT_COUNT, JOINT_INDEX, PARENTS
 from .rotations import frame_from, normalize, shortest_arc
@@ -176,13 +175,16 @@ def smooth_hinges(refs: np.ndarray, times: np.ndarray) -> np.ndarray:
     if len(refs) < 2:
         return refs
     dt = float(np.median(np.diff(times)))
-    decay = np.exp(-dt / ELBOW_HINGE_TIME) if dt > 0 else 0.0
-    arms = [i for i, limb in enumerate(LIMBS) if not limb.is_leg]
+    if dt <= 0:
+        return refs
+    # Beyond eight time constants the window's weight is under 0.04%.
+    reach = max(1, int(np.ceil(8 * ELBOW_HINGE_TIME / dt)))
+    window = np.exp(-np.abs(np.arange(-reach, reach + 1)) * dt / ELBOW_HINGE_TIME)
     out = refs.copy()
-    x = refs[:, arms]
-    forward = lfilter([1.0], [1.0, -decay], x, axis=0)
-    backward = lfilter([1.0], [1.0, -decay], x[::-1], axis=0)[::-1]
-    out[:, arms] = forward + backward - x
+    for i, limb in enumerate(LIMBS):
+        if not limb.is_leg:
+            for axis in range(3):
+                out[:, i, axis] = np.convolve(refs[:, i, axis], window)[reach:reach + len(refs)]
     return out
 
 
