@@ -8,7 +8,8 @@ TakeWriter, then times in separate processes, `--repeat` times each:
 
 - the floor: lxml iterparse over the file, frame elements cleared as they end (no values read);
 - the full conversion: `kiosk-mocap convert TAKE.xml` (read, fix the skeleton, solve rotations,
-  resample, write BVH, measure the accuracy).
+  resample, write BVH, measure the accuracy). Reading a take this long uses one worker process
+  per core (the floor is one process); the workers' peak memory is printed too.
 
 It prints seconds, frames per second and peak RSS for both (medians), and the ratio. Targets:
 conversion within 2x of the floor; peak RSS under 200 MB.
@@ -102,7 +103,10 @@ def main() -> None:
             child_convert(xml)
             sys.stdout = sys.__stdout__
         seconds = time.perf_counter() - start
-        print(json.dumps({"seconds": seconds, "rss_mb": peak_rss_mb()}))
+        # Long takes are parsed by worker processes (one per core): their peak, shared pages
+        # counted in full, is reported beside the converting process's own.
+        workers_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        print(json.dumps({"seconds": seconds, "rss_mb": peak_rss_mb(), "workers_mb": workers_mb}))
         return
 
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="kiosk-bench-"))
@@ -118,13 +122,15 @@ def main() -> None:
     for _ in range(args.repeat):
         for kind in results:
             results[kind].append(run_child(kind, xml))
-    print(f"{'':<34} {'seconds':>8} {'frames/s':>10} {'peak RSS MB':>12}   (median of {args.repeat})")
+    print(f"{'':<34} {'seconds':>8} {'frames/s':>10} {'peak RSS MB':>12} {'workers MB':>11}"
+          f"   (median of {args.repeat})")
     medians = {}
     for kind, label in (("floor", "lxml iterparse alone (floor)"), ("convert", "XML -> BVH conversion")):
         seconds = statistics.median(r["seconds"] for r in results[kind])
         rss = statistics.median(r["rss_mb"] for r in results[kind])
+        workers = statistics.median(r["workers_mb"] for r in results[kind])
         medians[kind] = (seconds, rss)
-        print(f"{label:<34} {seconds:>8.2f} {frames / seconds:>10.0f} {rss:>12.0f}")
+        print(f"{label:<34} {seconds:>8.2f} {frames / seconds:>10.0f} {rss:>12.0f} {workers:>11.0f}")
     ratio = medians["convert"][0] / medians["floor"][0]
     rss = medians["convert"][1]
     print(f"ratio conversion / floor: {ratio:.2f} (target <= 2.0: {'met' if ratio <= 2.0 else 'NOT met'})")

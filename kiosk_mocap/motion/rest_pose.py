@@ -37,9 +37,29 @@ class RestSkeleton:
     samples: np.ndarray         # (20,) how many frames measured each bone
 
 
+# Long takes are measured this many frames at a time, so temporaries stay small.
+CHUNK_FRAMES = 8192
+
+
 def bone_length_samples(positions: np.ndarray) -> np.ndarray:
     """(N, 19) length of every bone in every frame."""
-    return np.linalg.norm(positions[:, BONE_CHILD] - positions[:, PARENTS[BONE_CHILD]], axis=-1)
+    lengths = np.empty((len(positions), len(BONE_CHILD)))
+    for start in range(0, len(positions), CHUNK_FRAMES):
+        chunk = positions[start:start + CHUNK_FRAMES]
+        lengths[start:start + CHUNK_FRAMES] = np.linalg.norm(
+            chunk[:, BONE_CHILD] - chunk[:, PARENTS[BONE_CHILD]], axis=-1)
+    return lengths
+
+
+def _triangle_shapes(positions: np.ndarray, use: np.ndarray, frame_fn, centre: int,
+                     children) -> np.ndarray:
+    """(n, 3, 3) the children of `centre` in the triangle's own frame, in the frames `use`."""
+    shapes = []
+    for start in range(0, len(positions), CHUNK_FRAMES):
+        chunk = positions[start:start + CHUNK_FRAMES][use[start:start + CHUNK_FRAMES]]
+        frames = frame_fn(chunk)
+        shapes.append(np.einsum("nji,nkj->nki", frames, chunk[:, children] - chunk[:, [centre]]))
+    return np.concatenate(shapes)
 
 
 def _usable(states: np.ndarray, joints) -> np.ndarray:
@@ -78,9 +98,7 @@ def estimate_rest_skeleton(positions: np.ndarray, states: np.ndarray,
         use = _usable(states, [centre, *children])
         if not use.any():
             raise NotEnoughData(f"the joints around {JOINT_NAMES[centre]} are never seen together")
-        frames = frame_fn(positions[use])
-        local = np.einsum("nji,nkj->nki", frames, positions[use][:, children] - positions[use][:, [centre]])
-        shape = np.median(local, axis=0)
+        shape = np.median(_triangle_shapes(positions, use, frame_fn, centre, list(children)), axis=0)
         if symmetric:
             mid, left, right = shape
             left = np.array([(left[0] - right[0]) / 2, (left[1] + right[1]) / 2, (left[2] + right[2]) / 2])
