@@ -1,0 +1,1 @@
+"""Tracking: finding people in depth (segmentation), and later body parts and skeletons."""
