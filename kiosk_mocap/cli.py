@@ -1,6 +1,7 @@
 """The `kiosk-mocap` command.
 
-Exit codes: 0 success, 2 bad input (file or arguments), 1 internal failure.
+Exit codes: 0 success, 2 bad input (file or arguments, argparse's own code too), 1 a failure
+outside the input (a full disk, a missing sensor) or an internal error.
 """
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
 
 from . import __version__
 from .errors import KioskError
@@ -19,16 +21,17 @@ COMMANDS = {
     "convert": "convert",
     "info": "info",
     "repair": "repair",
+    "devices": "devices",
+    "tilt": "tilt",
+    "led": "led",
+    "record-depth": "record_depth",
+    "render": "render",
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse exits with 2 on bad arguments already; keep its message but add the usage hint."""
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="kiosk-mocap",
-                     description="Record, repair, inspect and convert Kinect v1 motion capture.")
+    parser = argparse.ArgumentParser(
+        prog="kiosk-mocap", description="Record, repair, inspect and convert Kinect v1 motion capture.")
     parser.add_argument("--version", action="version", version=f"kiosk-mocap {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, module_name in COMMANDS.items():
@@ -51,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except Exception:
+        # A bug, not bad input: say so, and give the details a bug report needs.
+        print(f"kiosk-mocap {args.command}: internal error; please report it with the lines below",
+              file=sys.stderr)
+        traceback.print_exc()
+        return 1
 
 
 if __name__ == "__main__":

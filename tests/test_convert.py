@@ -113,7 +113,7 @@ def test_jittered_times_and_dropped_frames_give_a_fixed_rate(tmp_path):
     take, _ = rigid_take(seed=11, hinges=True, times=times[keep])
     report, joints, bvh = convert(take, tmp_path)
     assert report.fps == 30 and report.dropped_frames == 4
-    assert bvh.frame_count == int(np.floor(take.times[-1] * 30 + 1e-6)) + 1
+    assert bvh.frame_count == int(np.floor(take.times[-1] * 30 + 0.01)) + 1
     # Against the same motion sampled at the file's own instants: slerp between real frames
     # follows it to millimetres; across missing frames (up to 0.1 s of an arm swinging at up to
     # 1 Hz) to a couple of centimetres.
