@@ -102,3 +102,22 @@ def test_a_tilted_sensor_is_levelled_by_the_takes_gravity(tmp_path):
     turned = spine_a @ axis_rotation("X", np.array(-20.0)).T
     np.testing.assert_allclose(spine_c, turned, atol=0.01)
     assert np.abs(spine_c - spine_a).max() > 5.0
+
+
+def test_info_reports_timing_tracking_and_bone_lengths(tmp_path):
+    source = msrc12.read_msrc12(DATA / "msrc12" / "P2_1_4_p07.csv")
+    take_path = tmp_path / "p07.xml"
+    kinect_xml.write_take(source, take_path)
+    done = run("info", take_path, "--json")
+    assert done.returncode == 0, done.stderr
+    info = json.loads(done.stdout)
+    assert info["frames"] == len(source) and 29.5 < info["measured_fps"] < 30.5
+    for share in info["tracking"].values():
+        assert share["tracked"] + share["inferred"] + share["not_tracked"] == pytest.approx(1.0)
+    # This take has 11 frames with no skeleton in the middle: NotTracked, 11 / frames.
+    assert info["tracking"]["Head"]["not_tracked"] == pytest.approx(11 / len(source))
+    seen = (source.states[:, J["ElbowLeft"]] == 2) & (source.states[:, J["WristLeft"]] == 2)
+    forearm = np.linalg.norm(source.positions[seen, J["WristLeft"]] - source.positions[seen, J["ElbowLeft"]], axis=1)
+    assert info["bones"]["ElbowLeft-WristLeft"]["median_m"] == pytest.approx(np.median(forearm), abs=1e-6)
+    text = run("info", take_path).stdout
+    assert "NotTracked" in text and "ElbowLeft-WristLeft" in text
