@@ -18,7 +18,7 @@ from kiosk_mocap.formats import msrc12
 from kiosk_mocap.formats.bvh_write import LEAVES, PROFILES
 from kiosk_mocap.skeleton import JOINT_COUNT, PARENTS
 
-from bvh_check import SCALE, expected_joints, kinect_joints_from_bvh
+from bvh_check import expected_joints, kinect_joints_from_bvh
 from synthetic import rigid_take
 
 BLENDER = shutil.which("blender")

@@ -49,7 +49,6 @@ def test_symmetric_is_the_default_and_no_symmetric_keeps_sides_apart(tmp_path):
 def test_offsets_are_an_upright_t_pose_facing_plus_z_with_left_on_plus_x(tmp_path):
     take, _ = rigid_take(frames=60, seed=9, hinges=True)
     _, _, bvh = convert(take, tmp_path)
-    from kiosk_mocap.formats.bvh import rest_values
     rest, _ = kinect_joints_from_bvh_rest(bvh)
     head, hips = rest[J["Head"]], rest[J["HipCenter"]]
     assert head[1] > hips[1] + 0.4 * 100

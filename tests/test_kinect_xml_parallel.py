@@ -7,7 +7,7 @@ import pytest
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import kinect_xml as kx
 
-from test_kinect_xml import edit, line_at, make_take, save, set_leaf, take_text
+from test_kinect_xml import edit, make_take, save, set_leaf, take_text
 
 
 @pytest.mark.parametrize("workers", [2, 3, 5])

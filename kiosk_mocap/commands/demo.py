@@ -63,6 +63,6 @@ def run(args: argparse.Namespace) -> int:
                   f"worst p95 {worst[3]:.1f} mm ({worst[0]})")
     print("\nThe error is how far the BVH's joints are from the take's Tracked joints: what giving"
           "\neach bone one fixed length costs (Kinect bones change length from frame to frame)."
-          f"\nOpen the .bvh files in Blender (File > Import > Motion Capture) or MotionBuilder;"
-          f"\n`kiosk-mocap convert TAKE.xml` prints the full per-joint table.")
+          "\nOpen the .bvh files in Blender (File > Import > Motion Capture) or MotionBuilder;"
+          "\n`kiosk-mocap convert TAKE.xml` prints the full per-joint table.")
     return 0

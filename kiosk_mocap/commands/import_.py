@@ -3,32 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import math
 import os
 from pathlib import Path
 
 from ..errors import InputError
+from .arguments import finite_number, positive_number
 from ..formats import bvh_import, detect, kinect_xml, msrc12, utkinect
 from ..skeleton import Take
 
 IMPORT_FORMATS = ("msrc12", "utkinect", "bvh")
-
-
-def _positive(text: str) -> float:
-    value = _number(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be above 0, not {text}")
-    return value
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
 
 
 def add_parser(subparsers, name):
@@ -43,16 +26,16 @@ def add_parser(subparsers, name):
                    help="take to write (default: SRC with the extension .xml)")
     p.add_argument("--format", choices=("auto",) + IMPORT_FORMATS, default="auto",
                    help="input format (default: recognised from the content)")
-    p.add_argument("--distance", type=_positive, metavar="M",
+    p.add_argument("--distance", type=positive_number, metavar="M",
                    help=f"BVH: metres from the sensor to the performer's average position "
                         f"(default {bvh_import.DEFAULT_DISTANCE_M:g})")
-    p.add_argument("--sensor-height", type=_number, metavar="M",
+    p.add_argument("--sensor-height", type=finite_number, metavar="M",
                    help=f"BVH: height of the sensor above the floor in metres "
                         f"(default {bvh_import.DEFAULT_SENSOR_HEIGHT_M:g})")
     p.add_argument("--units", choices=("auto",) + tuple(bvh_import.UNITS), default=None,
                    help="BVH: the file's length unit (default: auto, judged from the skeleton's "
                         "height; cmu = CMU mocap units of 1/0.45 inch)")
-    p.add_argument("--fps", type=_positive, metavar="N",
+    p.add_argument("--fps", type=positive_number, metavar="N",
                    help=f"UTKinect: frames per second (default {utkinect.DEFAULT_FPS:g}); "
                         f"BVH: overrides the file's Frame Time")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")

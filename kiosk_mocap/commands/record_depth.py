@@ -12,25 +12,16 @@ from ..formats.fakenect import FakenectWriter
 from ..sensor.motor import MotorUnavailable
 from ..sensor.select import add_sensor_argument, choose_sensor
 from ..sensor.transport import UsbError
+from .arguments import whole_number
 
 ACCEL_EVERY = 10          # frames between accelerometer snapshots
 FRAME_TIMEOUT_S = 2.0
 
 
-def _frames(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of frames") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError("--frames must be at least 1")
-    return n
-
-
 def add_parser(subparsers, name: str) -> argparse.ArgumentParser:
     p = subparsers.add_parser(name, help="record depth frames as a fakenect recording",
                               description=__doc__)
-    p.add_argument("--frames", type=_frames, required=True, metavar="N",
+    p.add_argument("--frames", type=whole_number(1), required=True, metavar="N",
                    help="how many depth frames to record")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="new folder for the recording (must not exist or be empty)")

@@ -23,41 +23,13 @@ import numpy as np
 from ..body.motion import FRAME_RATE, Motion, truth_take
 from ..body.parts import PART_NAMES
 from ..body.stage import StageOptions, build_sequence, check_view
-from ..errors import InputError, KioskError
+from ..errors import InputError
+from .arguments import finite_number, positive_number, whole_number
 from ..formats.fakenect import FakenectWriter
 from ..sensor.protocol import COUNTS_PER_G, TIMESTAMP_HZ
 from ..sensor.state import TiltState
 
 ACCEL_EVERY = 10
-
-
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be above 0, not {text}")
-    return value
-
-
-def _count(low: int, high: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must be {low}..{high}, not {value}")
-        return value
-    return parse
 
 
 def _body(text: str) -> str:
@@ -73,7 +45,7 @@ def _body(text: str) -> str:
 def _wall(text: str):
     if text in ("auto", "none"):
         return None if text == "none" else "auto"
-    return _positive(text)
+    return positive_number(text)
 
 
 def add_parser(subparsers, name):
@@ -83,30 +55,30 @@ def add_parser(subparsers, name):
     p.add_argument("motion", metavar="MOTION", help="a BVH file or a Kinect XML take")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="new folder for the recording (must not exist or be empty)")
-    p.add_argument("--distance", type=_positive, default=2.5, metavar="M",
+    p.add_argument("--distance", type=positive_number, default=2.5, metavar="M",
                    help="metres from the sensor to the performer's average position (2.5)")
-    p.add_argument("--yaw", type=_number, default=0.0, metavar="DEG",
+    p.add_argument("--yaw", type=finite_number, default=0.0, metavar="DEG",
                    help="turn the performer about the vertical; positive to their left (0: as "
                         "the motion faces, a BVH clip faces the sensor)")
-    p.add_argument("--sensor-height", type=_positive, default=0.8, metavar="M",
+    p.add_argument("--sensor-height", type=positive_number, default=0.8, metavar="M",
                    help="lens height above the floor (0.8)")
-    p.add_argument("--tilt", type=_number, default=0.0, metavar="DEG",
+    p.add_argument("--tilt", type=finite_number, default=0.0, metavar="DEG",
                    help="sensor pitch, up positive (0)")
     p.add_argument("--body", type=_body, default="average", metavar="SEED|average",
                    help="the performer's body: 'average' (1.70 m) or a seed for a random one")
     p.add_argument("--noise", choices=("kinect", "none"), default="kinect",
                    help="the Kinect noise model, or ideal depth (range and disparity steps only)")
-    p.add_argument("--people", type=_count(0, 6), default=1, metavar="N",
+    p.add_argument("--people", type=whole_number(0, 6), default=1, metavar="N",
                    help="people in the scene: the performer and N-1 more (0: an empty room)")
-    p.add_argument("--boxes", type=_count(0, 12), default=0, metavar="N",
+    p.add_argument("--boxes", type=whole_number(0, 12), default=0, metavar="N",
                    help="boxes of furniture placed off everyone's path (0)")
     p.add_argument("--wall", type=_wall, default="auto", metavar="M|auto|none",
                    help="distance of the back wall (auto: 0.5 m behind the farthest anyone gets)")
     p.add_argument("--parts", action="store_true",
                    help="also write body-part and player label images (parts/)")
-    p.add_argument("--seed", type=_count(0, 2 ** 31 - 1), default=0, metavar="S",
+    p.add_argument("--seed", type=whole_number(0, 2 ** 31 - 1), default=0, metavar="S",
                    help="seed for the noise, the further people and the furniture (0)")
-    p.add_argument("--frames", type=_count(1, 10 ** 7), default=None, metavar="N",
+    p.add_argument("--frames", type=whole_number(1, 10 ** 7), default=None, metavar="N",
                    help="render only the first N frames")
     return p
 

@@ -3,28 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 from ..errors import InputError
 from ..sensor import protocol as P
 from ..sensor.select import add_sensor_argument, choose_sensor
-
-
-def _degrees(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of degrees") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite angle")
-    return value
+from .arguments import finite_number
 
 
 def add_parser(subparsers, name: str) -> argparse.ArgumentParser:
     p = subparsers.add_parser(name, help="tilt the Kinect (degrees, + is up)",
                               description=__doc__)
-    p.add_argument("degrees", type=_degrees, metavar="DEGREES",
+    p.add_argument("degrees", type=finite_number, metavar="DEGREES",
                    help="angle from level, -31 to 31 (values beyond are clamped)")
     p.add_argument("--wait", type=float, default=3.0, metavar="SECONDS",
                    help="how long to wait for the motor to stop before reporting (default 3)")

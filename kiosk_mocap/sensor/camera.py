@@ -46,7 +46,7 @@ class CameraCommands:
                 reply = self._exchange(command)
             except DeviceGone:
                 raise
-            except UsbTimeout as exc:
+            except UsbTimeout:
                 problems.append(f"no reply within {self.timeout_ms} ms")
                 continue
             except UsbPipeError as exc:

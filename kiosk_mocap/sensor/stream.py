@@ -94,7 +94,6 @@ class Reassembler:
         flag_start = self.flag | P.FLAG_START
         flag_mid = self.flag | P.FLAG_MIDDLE
         flag_end = self.flag | P.FLAG_END
-        payload = self.payload
         n = self.n
         for status, data in packets:
             size = len(data)

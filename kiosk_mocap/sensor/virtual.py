@@ -145,7 +145,6 @@ class _Camera(_VirtualDevice):
 
     # -- endpoint 0 ------------------------------------------------------------------------
     def control(self, handle, request_type, request, value, index, data, length, timeout_ms):
-        k = self.kinect
         if request_type == P.REQ_TYPE_OUT and request == P.CMD_REQUEST:
             self._command(bytes(data))
             return len(data)
