@@ -26,6 +26,10 @@ COMMANDS = {
     "led": "led",
     "record-depth": "record_depth",
     "render": "render",
+    "interpolate": "interpolate",
+    "fill": "fill",
+    "resample": "resample",
+    "report": "report",
 }
 
 

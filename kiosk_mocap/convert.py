@@ -41,6 +41,7 @@ class ConversionReport:
     floor_height: float               # metres, in levelled camera space
     filled_joint_frames: int          # NotTracked joint samples filled from their neighbours
     errors_mm: np.ndarray = field(repr=False)    # (frames_out, 20) float32, NaN where not measured
+    gap_fill: dict | None = None      # what `fill` did first (motion/fill.py FillResult.summary)
 
     def joint_error_table(self) -> list[tuple[str, int, float, float, float]]:
         """(joint, samples, mean, 95th percentile, max) position error in mm per joint."""
@@ -81,10 +82,13 @@ def _brackets(times: np.ndarray, instants: np.ndarray) -> tuple[np.ndarray, np.n
 
 def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humanik",
                  units: str = "cm", fps: float | None = None, symmetric: bool = True,
-                 source: str | None = None) -> ConversionReport:
+                 source: str | None = None, fill: str | None = None,
+                 max_gap: float = 0.5) -> ConversionReport:
     """Write `take` as BVH to `out_path` (atomically) and report how faithful the file is.
 
-    The take's positions array is filled in place where joints were NotTracked.
+    With `fill` (a motion/fill.py method), gaps up to `max_gap` seconds are filled first by that
+    method (the take's positions and states are replaced, filled samples becoming Inferred).
+    The take's positions array is then filled in place where joints are still NotTracked.
     """
     if profile not in PROFILES:
         raise InputError(f"unknown profile {profile!r}", hint=f"choose one of {', '.join(PROFILES)}")
@@ -95,6 +99,17 @@ def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humani
     times, positions, states = take.times, take.positions, take.states
     if np.any(np.diff(times) < 0):
         raise InputError("frame times go backwards", path=source)
+    gap_fill = None
+    if fill is not None:
+        from .motion.fill import METHODS as FILL_METHODS, fill_gaps
+        if fill not in FILL_METHODS:
+            raise InputError(f"unknown fill method {fill!r}", hint=f"choose one of {', '.join(FILL_METHODS)}")
+        if not (max_gap >= 0):
+            raise InputError(f"the longest gap to fill ({max_gap}) must be >= 0 seconds")
+        filled_gaps = fill_gaps(times, positions, states, fill, max_gap)
+        take.positions, take.states = filled_gaps.positions, filled_gaps.states
+        positions, states = take.positions, take.states
+        gap_fill = filled_gaps.summary()
     seen_any = states != TrackingState.NOT_TRACKED
     if not seen_any.any():
         raise InputError("no joint is tracked in any frame: there is no motion to convert", path=source)
@@ -168,4 +183,4 @@ def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humani
         frames_in=len(times), frames_out=len(grid), fps=rate, duration=take.duration,
         dropped_frames=dropped_frames(times) if len(times) > 2 else 0, units=units,
         profile=profile, rest=rest, floor_height=floor, filled_joint_frames=filled,
-        errors_mm=errors)
+        errors_mm=errors, gap_fill=gap_fill)

@@ -11,6 +11,7 @@ from ..convert import UNITS, convert_take
 from ..errors import InputError
 from ..formats.bvh_write import PROFILES
 from ..formats.kinect_xml import read_take
+from ..motion.fill import DEFAULT_MAX_GAP, METHODS as FILL_METHODS
 from ..skeleton import JOINT_NAMES, MIRROR
 
 
@@ -29,6 +30,11 @@ def add_parser(subparsers, name):
                                               "to the nearest common rate)")
     p.add_argument("--no-symmetric", dest="symmetric", action="store_false",
                    help="keep left and right bone lengths apart (default: made equal)")
+    p.add_argument("--fill", choices=FILL_METHODS, metavar="METHOD",
+                   help="first fill gaps where joints were not tracked: " + ", ".join(FILL_METHODS)
+                        + " (see kiosk-mocap fill; default: only the linear fill below)")
+    p.add_argument("--max-gap", type=float, default=DEFAULT_MAX_GAP, metavar="SECONDS",
+                   help=f"with --fill: longest gap to fill (default {DEFAULT_MAX_GAP:g} s)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     return p
@@ -42,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--fps {args.fps} is out of range", hint="use a rate between 1 and 1000")
     take = read_take(args.take)
     report = convert_take(take, out, profile=args.profile, units=args.units, fps=args.fps,
-                          symmetric=args.symmetric, source=os.fspath(args.take))
+                          symmetric=args.symmetric, source=os.fspath(args.take),
+                          fill=args.fill, max_gap=args.max_gap)
     table = report.joint_error_table()
     if args.json:
         print(json.dumps({
@@ -50,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
             "fps": report.fps, "duration_s": report.duration, "dropped_frames": report.dropped_frames,
             "profile": report.profile, "units": report.units, "symmetric": args.symmetric,
             "filled_joint_frames": report.filled_joint_frames,
+            "gap_fill": report.gap_fill,
             "bone_length_m": {JOINT_NAMES[j]: float(report.rest.lengths[j]) for j in range(1, 20)},
             "error_mm": {name: {"samples": n, "mean": mean, "p95": p95, "max": mx}
                          for name, n, mean, p95, mx in table},
@@ -59,6 +67,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}: {report.frames_out} frames at {report.fps:g} fps "
           f"({report.frames_in} take frames, {report.duration:.2f} s, {report.dropped_frames} dropped), "
           f"profile {report.profile}, {report.units}")
+    if report.gap_fill is not None:
+        g = report.gap_fill
+        print(f"filled {g['gaps_filled']} gaps up to {g['max_gap_s']:g} s ({g['samples_filled']} joint "
+              f"samples) by {g['method']} first")
     if report.filled_joint_frames:
         print(f"filled {report.filled_joint_frames} NotTracked joint samples from their neighbours in time")
     sides = "left and right made equal" if args.symmetric else "left and right kept apart"

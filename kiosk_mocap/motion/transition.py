@@ -1,0 +1,383 @@
+"""Joining takes: one after another, with made-up frames that carry the body from the last pose
+of one to the first pose of the next.
+
+Methods (the thesis, chapter 3.2, and what motion graphs do since Kovar, Gleicher and Pighin,
+SIGGRAPH 2002):
+
+- thesis: the thesis's playback interpolation, as the baseline. Each frame, every joint moves
+  from where it is toward the next take's first position by Vector3.Lerp with a fixed `step`
+  (the fraction of the remaining way, default THESIS_STEP), and the result is the new position;
+  this repeats until every joint is within `tolerance` (default THESIS_TOLERANCE metres) of
+  its target, at most THESIS_MAX_FRAMES frames. The next take is played where it was recorded.
+- linear: joint positions blended from one pose to the other with the ease weight 3s^2 - 2s^3
+  over the transition; bones shorten in between (a chord is shorter than its arc).
+- slerp (default): both sides fixed to one skeleton and solved to joint rotations
+  (motion/skeletal.py); the root moves along the straight line and every joint rotation is
+  slerped with the ease weight; positions come from forward kinematics, so bone lengths do not
+  change inside the transition.
+- spline: as slerp, but the root follows a cubic Hermite and every rotation a cubic Hermite
+  rotation curve (motion/hermite.py) with the velocities the motion had at both ends, so the
+  transition leaves the first take and enters the next at the speed they were moving.
+
+Alignment (every method but thesis, unless align=False): the next take is turned about the
+vertical and moved along the floor as a rigid whole so its first pose lies as close as possible
+to the previous take's last pose (least squares over the joints seen in both; a closed form, the
+2-D Kabsch solution), and raised or lowered so the floors (measured from the feet, as the BVH
+converter does) meet. The first take stays exactly where it was; the joined take is in its
+camera space.
+
+Transition length: a number of seconds, or "auto": the largest joint distance between the two
+poses over the speed the body moves near the seam (the 90th percentile of joint speeds in the
+AUTO_SPEED_WINDOW seconds each side, at least AUTO_MIN_SPEED), bounded to AUTO_MIN..AUTO_MAX
+seconds. Made-up frames come at the finer of the two takes' frame intervals.
+
+Made-up frames are Inferred (nobody saw them; joints no take ever tracked stay NotTracked). The
+take's meta["ranges"] lists every run of frames in order: real ones with the take they came
+from (its name, its frames, the time shift and the alignment applied), synthetic ones with the
+method, duration and the pose distance they bridge.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, Take, TrackingState
+from .hermite import ease, hermite_points, hermite_rotations, relative_rotvec
+from .rest_pose import NotEnoughData, estimate_rest_skeleton, fill_untracked
+from .rotations import slerp
+from .skeletal import level, rebuild, solve_motion, unlevel
+from .space import camera_to_character_rotation, floor_height
+
+METHODS = ("thesis", "linear", "slerp", "spline")
+DEFAULT_METHOD = "slerp"
+THESIS_STEP = 0.1            # fraction of the remaining way per frame
+THESIS_TOLERANCE = 0.01      # metres: every joint this close ends the thesis transition
+THESIS_MAX_FRAMES = 1000
+AUTO_MIN, AUTO_MAX = 0.2, 2.0     # seconds
+AUTO_MIN_SPEED = 0.5              # m/s
+AUTO_SPEED_WINDOW = 0.5           # seconds each side of a seam
+SKELETON_WINDOW = 3.0             # seconds each side whose median bones the transition uses
+VELOCITY_WINDOW = 0.1             # seconds each side over which end velocities are measured
+DEFAULT_FRAME_INTERVAL = 1.0 / 30.0
+FEET = [JOINT_INDEX["FootLeft"], JOINT_INDEX["FootRight"]]
+
+
+@dataclass
+class Alignment:
+    """Levelled space: turn by yaw about +Y, then shift; as a camera-space rigid motion
+    p -> p @ matrix.T + offset."""
+
+    yaw_deg: float = 0.0
+    shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    matrix: np.ndarray = field(default_factory=lambda: np.eye(3))
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def record(self) -> dict:
+        return {"yaw_deg": float(self.yaw_deg), "translation_m": [float(v) for v in self.shift]}
+
+
+@dataclass
+class Transition:
+    method: str
+    frames: int
+    duration: float          # seconds from the last real frame before to the first after
+    pose_distance_max: float  # metres: largest joint distance between the two poses joined
+    pose_distance_mean: float
+    alignment: Alignment
+
+
+@dataclass
+class JoinResult:
+    take: Take
+    transitions: list[Transition]
+
+
+def yaw_matrix(radians: float) -> np.ndarray:
+    c, s = np.cos(radians), np.sin(radians)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def best_yaw_and_shift(target: np.ndarray, moving: np.ndarray) -> tuple[float, np.ndarray]:
+    """The turn about +Y (radians) and horizontal shift (x, z) that bring `moving` (k, 3) as
+    close as possible to `target` (k, 3) in least squares. In the plane (z + i x) a turn about
+    +Y multiplies by exp(i yaw), so the best one has the angle of sum(conj(m) t)."""
+    ct, cm = target.mean(axis=0), moving.mean(axis=0)
+    wt = (target[:, 2] - ct[2]) + 1j * (target[:, 0] - ct[0])
+    wm = (moving[:, 2] - cm[2]) + 1j * (moving[:, 0] - cm[0])
+    yaw = float(np.angle(np.sum(np.conj(wm) * wt))) if np.abs(np.sum(np.conj(wm) * wt)) > 0 else 0.0
+    shift = ct - yaw_matrix(yaw) @ cm
+    shift[1] = 0.0
+    return yaw, shift
+
+
+def _frame_interval(times: np.ndarray) -> float | None:
+    steps = np.diff(times)
+    steps = steps[steps > 0]
+    return float(np.median(steps)) if steps.size else None
+
+
+def _take_floor(levelled: np.ndarray, states: np.ndarray) -> float:
+    return floor_height(levelled[:, FEET, 1], states[:, FEET] == TrackingState.TRACKED)
+
+
+def _check(takes: list[Take], names: list[str], method: str) -> np.ndarray:
+    """Input checks; returns the layout: which joints the takes track."""
+    if len(takes) < 2:
+        raise InputError("joining needs at least two takes")
+    layouts = []
+    for take, name in zip(takes, names):
+        if len(take) == 0:
+            raise InputError("the take has no frames", path=name)
+        if np.any(np.diff(take.times) < 0):
+            raise InputError("frame times go backwards", path=name)
+        seen = (take.states != TrackingState.NOT_TRACKED).any(axis=0)
+        if not seen.any():
+            raise InputError("no joint is tracked in any frame: there is nothing to join", path=name)
+        layouts.append(seen)
+    for layout, name in zip(layouts[1:], names[1:]):
+        if not np.array_equal(layout, layouts[0]):
+            only_first = [JOINT_NAMES[j] for j in np.flatnonzero(layouts[0] & ~layout)]
+            only_this = [JOINT_NAMES[j] for j in np.flatnonzero(layout & ~layouts[0])]
+            parts = []
+            if only_first:
+                parts.append(f"{names[0]} tracks {', '.join(only_first)}, which this take never does")
+            if only_this:
+                parts.append(f"this take tracks {', '.join(only_this)}, which {names[0]} never does")
+            raise InputError(f"the takes have different skeleton layouts ({int(layouts[0].sum())} "
+                             f"and {int(layout.sum())} joints): " + "; ".join(parts), path=name,
+                             hint="join takes recorded with the same skeleton (e.g. not seated "
+                                  "mode with standing)")
+    if method in ("slerp", "spline") and not layouts[0].all():
+        missing = ", ".join(JOINT_NAMES[j] for j in np.flatnonzero(~layouts[0]))
+        raise InputError(f"the {method} method solves joint rotations, which needs all 20 joints; "
+                         f"these are never tracked: {missing}", path=names[0],
+                         hint="use --method linear or thesis for these takes")
+    return layouts[0]
+
+
+def thesis_path(start: np.ndarray, target: np.ndarray, step: float = THESIS_STEP,
+                tolerance: float = THESIS_TOLERANCE,
+                max_frames: int = THESIS_MAX_FRAMES) -> np.ndarray:
+    """The thesis transition (k, J, 3): repeat p = Vector3.Lerp(p, target, step) per joint,
+    keeping each result as a frame, until every joint is within `tolerance` of its target or
+    `max_frames` frames were made. Poses already that close make no frames."""
+    if not (0 < step <= 1):
+        raise InputError(f"the thesis step {step} must be in (0, 1]", hint="it is the fraction of "
+                         "the remaining way each frame moves, e.g. 0.1")
+    if not (tolerance > 0):
+        raise InputError(f"the thesis tolerance {tolerance} must be > 0 metres")
+    current = np.array(start, dtype=np.float64)
+    frames = []
+    while len(frames) < max_frames:
+        if np.all(np.linalg.norm(target - current, axis=-1) < tolerance):
+            break
+        current = current + (target - current) * step      # Vector3.Lerp(a, b, t) = a + (b - a) t
+        frames.append(current)
+    return np.array(frames).reshape(len(frames), *np.shape(start))
+
+
+def auto_length(a_window: np.ndarray, a_times: np.ndarray, b_window: np.ndarray,
+                b_times: np.ndarray) -> float:
+    """Seconds for a transition from a_window[-1] to b_window[0] (levelled positions)."""
+    distance = float(np.linalg.norm(b_window[0] - a_window[-1], axis=-1).max())
+    speeds = []
+    for window, times in ((a_window, a_times), (b_window, b_times)):
+        dt = np.diff(times)
+        if len(window) > 1 and np.any(dt > 0):
+            step = np.linalg.norm(np.diff(window, axis=0), axis=-1)[dt > 0] / dt[dt > 0, None]
+            speeds.append(float(np.percentile(step, 90)))
+    speed = max(float(np.mean(speeds)) if speeds else 0.0, AUTO_MIN_SPEED)
+    return float(np.clip(distance / speed, AUTO_MIN, AUTO_MAX))
+
+
+def _end_velocities(times: np.ndarray, root: np.ndarray, quats: np.ndarray, at_end: bool):
+    """Root velocity and body-frame angular velocities at the last (at_end) or first frame:
+    least-squares slopes over the frames within VELOCITY_WINDOW seconds of it (rotations as
+    rotation vectors relative to that frame's), so one jittery frame does not set them."""
+    n = len(times)
+    interval = _frame_interval(times) or DEFAULT_FRAME_INTERVAL
+    k = int(min(max(1, round(VELOCITY_WINDOW / interval)), n - 1))
+    if k < 1:
+        return np.zeros(3), np.zeros(quats.shape[1:-1] + (3,))
+    rows = np.arange(n - 1 - k, n) if at_end else np.arange(0, k + 1)
+    edge = n - 1 if at_end else 0
+    x = times[rows] - times[edge]
+    x = x - x.mean()
+    sxx = float(np.sum(x * x))
+    if sxx <= 0:
+        return np.zeros(3), np.zeros(quats.shape[1:-1] + (3,))
+    turns = relative_rotvec(quats[edge][None], quats[rows])          # (k+1, 24, 3)
+    w = np.einsum("k,k...->...", x, turns - turns.mean(axis=0)) / sxx
+    v = np.einsum("k,k...->...", x, root[rows] - root[rows].mean(axis=0)) / sxx
+    return v, w
+
+
+def _window(take_times: np.ndarray, at_end: bool, seconds: float) -> slice:
+    if at_end:
+        start = int(np.searchsorted(take_times, take_times[-1] - seconds, side="left"))
+        return slice(start, len(take_times))
+    stop = int(np.searchsorted(take_times, take_times[0] + seconds, side="right"))
+    return slice(0, max(stop, 1))
+
+
+def rotation_transition(method, a_times, a_pos, a_states, b_times, b_pos, b_states, s, duration,
+                        whole=None) -> np.ndarray:
+    """slerp or spline frames (len(s), 20, 3) in levelled space between a_pos[-1] and b_pos[0]
+    (windows of levelled, filled positions), on the skeleton measured in both windows."""
+    try:
+        rest = estimate_rest_skeleton(np.concatenate([a_pos, b_pos]), np.concatenate([a_states, b_states]))
+    except NotEnoughData:
+        if whole is None:
+            raise
+        rest = estimate_rest_skeleton(*whole)
+    ma = solve_motion(a_times, a_pos, rest)
+    mb = solve_motion(b_times, b_pos, rest)
+    qa, qb = ma.quats[-1], mb.quats[0]
+    ra, rb = ma.root[-1], mb.root[0]
+    k = len(s)
+    if method == "slerp":
+        w = ease(s)
+        root = ra + w[:, None] * (rb - ra)
+        quats = slerp(np.broadcast_to(qa, (k,) + qa.shape), np.broadcast_to(qb, (k,) + qb.shape),
+                      np.broadcast_to(w[:, None], (k, qa.shape[0])))
+    else:
+        va, wa = _end_velocities(a_times, ma.root, ma.quats, at_end=True)
+        vb, wb = _end_velocities(b_times, mb.root, mb.quats, at_end=False)
+        root = hermite_points(ra, va, rb, vb, s, duration)
+        quats = hermite_rotations(qa[None], wa[None], qb[None], wb[None], s[:, None], duration)
+    return rebuild(root, quats, rest)
+
+
+def join_takes(takes: list[Take], names: list[str] | None = None, method: str = DEFAULT_METHOD,
+               transition: float | str = "auto", align: bool = True, step: float = THESIS_STEP,
+               tolerance: float = THESIS_TOLERANCE) -> JoinResult:
+    """One take of `takes` in order with transitions between them (see the module notes).
+    Inputs are not changed. InputError for takes that cannot be joined."""
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}", hint=f"choose one of {', '.join(METHODS)}")
+    if transition != "auto":
+        transition = float(transition)
+        if not (np.isfinite(transition) and transition >= 0):
+            raise InputError(f"the transition length {transition} must be >= 0 seconds (or auto)")
+        if method == "thesis":
+            raise InputError("the thesis method's length comes from its step and tolerance",
+                             hint="leave --transition out, or set --step and --tolerance")
+    names = list(names) if names is not None else [f"take {i + 1}" for i in range(len(takes))]
+    layout = _check(takes, names, method)
+    align = align and method != "thesis"
+
+    out_rotation = camera_to_character_rotation(takes[0].gravity())
+    # Each take filled (NotTracked joints from their neighbours) and placed in the output's
+    # levelled space; `placed_camera` is the rigid motion applied to its camera positions.
+    placed, alignments = [], []
+    floor0 = None
+    for index, take in enumerate(takes):
+        filled = take.positions.copy()
+        fill_untracked(take.times, filled, take.states)
+        own_rotation = camera_to_character_rotation(take.gravity())
+        own = level(filled, own_rotation)
+        if index == 0:
+            floor0 = _take_floor(own, take.states)
+            placed.append(own)
+            alignments.append(Alignment())
+            continue
+        if not align:
+            placed.append(level(filled, out_rotation))
+            alignments.append(Alignment())
+            continue
+        previous_end = placed[-1][-1]
+        seen = ((takes[index - 1].states[-1] != TrackingState.NOT_TRACKED)
+                & (take.states[0] != TrackingState.NOT_TRACKED))
+        use = seen if seen.sum() >= 3 else layout
+        yaw, shift = best_yaw_and_shift(previous_end[use], own[0][use])
+        floor = _take_floor(own, take.states)
+        if np.isfinite(floor) and np.isfinite(floor0):
+            shift[1] = floor0 - floor
+        turn = yaw_matrix(yaw)
+        placed.append(own @ turn.T + shift)
+        # camera p -> levelled (own) -> turned and shifted -> camera of the first take.
+        matrix = out_rotation.T @ turn @ own_rotation
+        alignments.append(Alignment(np.degrees(yaw), shift, matrix, out_rotation.T @ shift))
+
+    pieces_t, pieces_p, pieces_s, ranges, transitions = [], [], [], [], []
+    frame = 0
+    clock = 0.0
+    for index, take in enumerate(takes):
+        if index > 0:
+            prev_take, prev_placed = takes[index - 1], placed[index - 1]
+            intervals = [d for d in (_frame_interval(prev_take.times), _frame_interval(take.times)) if d]
+            dt = min(intervals) if intervals else DEFAULT_FRAME_INTERVAL
+            a_end, b_start = prev_placed[-1], placed[index][0]
+            if method == "thesis":
+                synthetic = thesis_path(a_end, b_start, step, tolerance)
+                count = len(synthetic)
+            else:
+                if transition == "auto":
+                    wa = _window(prev_take.times, True, AUTO_SPEED_WINDOW)
+                    wb = _window(take.times, False, AUTO_SPEED_WINDOW)
+                    length = auto_length(prev_placed[wa], prev_take.times[wa], placed[index][wb], take.times[wb])
+                else:
+                    length = transition
+                count = max(0, int(round(length / dt)) - 1)
+                s = np.arange(1, count + 1) / (count + 1)
+                duration = (count + 1) * dt
+                if count == 0:
+                    synthetic = np.zeros((0, JOINT_COUNT, 3))
+                elif method == "linear":
+                    synthetic = a_end + ease(s)[:, None, None] * (b_start - a_end)
+                else:
+                    wa = _window(prev_take.times, True, SKELETON_WINDOW)
+                    wb = _window(take.times, False, SKELETON_WINDOW)
+                    whole = (np.concatenate([prev_placed, placed[index]]),
+                             np.concatenate([prev_take.states, take.states]))
+                    synthetic = rotation_transition(
+                        method, prev_take.times[wa], prev_placed[wa], prev_take.states[wa],
+                        take.times[wb], placed[index][wb], take.states[wb], s, duration, whole)
+            distances = np.linalg.norm(b_start - a_end, axis=-1)[layout]
+            if count:
+                times = clock + dt * np.arange(1, count + 1)
+                states = np.where(layout, TrackingState.INFERRED, TrackingState.NOT_TRACKED)
+                positions = unlevel(synthetic, out_rotation)
+                positions[:, ~layout] = 0.0
+                pieces_t.append(times)
+                pieces_p.append(positions)
+                pieces_s.append(np.broadcast_to(states.astype(np.uint8), (count, JOINT_COUNT)))
+                ranges.append({"kind": "synthetic", "first": frame, "last": frame + count - 1,
+                               "method": method, "duration_s": (count + 1) * dt,
+                               "between": [index - 1, index],
+                               "pose_distance_m": float(distances.max())})
+                frame += count
+            transitions.append(Transition(method, count, (count + 1) * dt, float(distances.max()),
+                                          float(distances.mean()), alignments[index]))
+            clock += (count + 1) * dt
+        shift_t = clock - take.times[0]
+        pieces_t.append(take.times + shift_t)
+        a = alignments[index]
+        pieces_p.append(take.positions if index == 0 or not align
+                        else take.positions @ a.matrix.T + a.offset)
+        pieces_s.append(take.states)
+        entry = {"kind": "real", "first": frame, "last": frame + len(take) - 1,
+                 "source": names[index], "source_frames": [0, len(take) - 1],
+                 "time_shift_s": float(shift_t)}
+        if align and index > 0:
+            entry["alignment"] = a.record()
+        ranges.append(entry)
+        frame += len(take)
+        clock = float(take.times[-1] + shift_t)
+
+    meta: dict = {}
+    for key in ("gravity", "sensor", "start_offset"):
+        if takes[0].meta.get(key) is not None:
+            meta[key] = takes[0].meta[key]
+    meta["joined"] = {"method": method, "align": bool(align),
+                      "transition": transition if transition == "auto" else float(transition),
+                      "sources": list(names)}
+    if method == "thesis":
+        meta["joined"].update(step=float(step), tolerance_m=float(tolerance),
+                              max_frames=THESIS_MAX_FRAMES)
+    meta["ranges"] = ranges
+    joined = Take(np.concatenate(pieces_t), np.concatenate(pieces_p), np.concatenate(pieces_s), meta)
+    return JoinResult(joined, transitions)
