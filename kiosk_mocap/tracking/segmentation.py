@@ -21,8 +21,10 @@ Per frame:
    4-connected, and cut pixels then join a neighbouring component whose depth they continue).
 4. **People** — a component that overlaps a player of the last frame (counting only pixels
    whose depth changed by at most `temporal_gate_mm`) at a mean depth within `gate_mm` of
-   theirs is that player (several components may be one player: an arm in front
-   of the body; a component over two players is split by nearest player); a smaller piece
+   theirs is that player (several components may be one player: an arm in front of the
+   body; a component carrying a tenth or more of two players, e.g. a leg reaching back
+   towards someone behind, is split: each pixel keeps the player it carried from the last
+   frame, the rest go to the nearest such pixel); a smaller piece
    (at least `min_piece_m2`) with a point within `attach_m` (3D) of a player's joins them. A new component
    becomes a new player if it is person-sized (`min_area_m2`, `min_height_m`) and not mostly
    continuous with the background around it (uncovered background, the shadow of a person
@@ -30,10 +32,27 @@ Per frame:
    at once; so is a group beyond `unknown_max_mm` where the background was never read:
    readings flickering at the edge of the range). A new group at a player's depth, beside them in the image with someone nearer
    in between (no more than `occluder_gap_m` wide), is that player seen past the occluder.
-   Indices are the lowest free of 1..6; a player out of sight keeps their index for
-   `keep_frames` frames and gets it back when they reappear within `reacquire_m` of where
-   they were heading (last position plus smoothed velocity times the frames out of sight).
-5. **Tracked** — the player nearest the centre of the view is chosen and kept while present
+   A piece or group within `same_body_m` of a player's centroid on the floor plane, or inside
+   the outline they had when last seen (nearly) whole, at their depth, is that player (a
+   head or legs seen past someone in front).
+   Indices are the lowest free of 1..6. Each player has a track (3D centroid, velocity,
+   size, outline) updated only from sightings of at least `scrap_m2`: a player seen only
+   as scraps (a hand or a foot beside whoever walks in front of them; the size in pixels
+   grows as 1/z^2) is not in view, so the body reappearing within `reacquire_m` of their
+   last whole position, or of where their velocity would have taken them, gets their
+   index back; an unseen player keeps it for `keep_frames` frames.
+5. **The background that holds people** (`_grow`) — the background is the farthest reading
+   of the learning frames, so someone standing there all through them is in it, and only
+   what they move off that spot differs from it. Once they are found (what moved is
+   person-sized), regions of no one's pixels above the floor that continue them in depth
+   (or, limb-sized, lie beside them across a gap under `grow_reach_m`), are closed and no
+   bigger than a person, join them, if there is evidence the background there is a person:
+   a pixel beside it was lately read farther than the learned background (part of the same
+   body moved off its spot; furniture never does that), or it was grown into before, or it
+   was theirs last frame. They are followed so while they stand still again; grown pixels
+   are players, so the slow update never learns them. A group that continues the
+   background around it is the scene (step 4), except next to such a lately revealed spot.
+6. **Tracked** — the player nearest the centre of the view is chosen and kept while present
    (a moment out of sight, up to `track_grace_frames`, does not count as gone).
 """
 
@@ -73,6 +92,18 @@ class SegmenterConfig:
     keep_frames: int = 45
     track_grace_frames: int = 10
     reacquire_m: float = 0.8
+    scrap_m2: float = 0.05
+    same_body_m: float = 0.4
+    grow_new_frames: int = 3
+    grow_learned_frames: int = 6
+    grow_margin_m: float = 0.6
+    grow_max_m2: float = 1.2
+    grow_max_height_m: float = 2.4
+    grow_reach_m: float = 0.5
+    grow_piece_m2: float = 0.12
+    reveal_frames: int = 90
+    still_frames: int = 8
+    still_min_m2: float = 0.01
     max_people: int = MAX_PLAYERS
 
 
@@ -82,12 +113,20 @@ class Player:
     pixels: int = 0
     depth_mm: float = 0.0          # mean depth
     u: float = 0.0                 # mean column
-    x_m: float = 0.0               # centroid, camera frame
+    x_m: float = 0.0               # centroid, camera frame (this frame's pixels)
     z_m: float = 0.0
+    area_m2: float = 0.0           # surface seen this frame
     last_seen: int = -1
     first_seen: int = -1
+    # the track: updated only from sightings of at least scrap_m2, so that a few pixels
+    # seen past an occluder neither move it nor count as the person being in view
+    full_seen: int = -1
+    track: tuple[float, float, float] = (0.0, 0.0, 0.0)   # centroid x, y, z (m)
     vx: float = 0.0                # metres per frame, smoothed
     vz: float = 0.0
+    size_m2: float = 0.0           # smoothed area of whole sightings
+    box: tuple[int, int, int, int] = (0, -1, 0, -1)   # rows, columns of the last near-whole one
+    grown_at: int = -(1 << 30)     # the last frame part of them was found in the background
 
 
 @dataclass
@@ -193,6 +232,9 @@ class Segmenter:
         self.tracked = 0
         self._previous = np.zeros(self.shape, dtype=np.uint8)
         self._previous_depth = np.zeros(self.shape, dtype=np.uint16)
+        # pixels where the background model holds (or held) a person: grown into a player
+        self._suspect = np.zeros(self.shape, dtype=bool)
+        self._revealed_at = np.full(self.shape, -(1 << 30), dtype=np.int32)
         self._rx = (-(np.arange(w) - intrinsics.cx) / intrinsics.fx).astype(np.float32)
         self._rng = np.random.default_rng(0)
         self._thresholds()
@@ -235,16 +277,23 @@ class Segmenter:
                 self._learned()
             else:
                 self._thresholds()
-        candidates = ((d < self._lower) | (d > self._upper)) & (d > 0)
+        beyond = d > self._upper           # farther than a known background: it moved away
+        candidates = ((d < self._lower) | beyond) & (d > 0)
         if self.floor is not None:
             candidates &= d <= self._floor_limit
         players = np.zeros(self.shape, dtype=np.uint8)
         rows = np.flatnonzero(candidates.any(axis=1))
-        visible: dict[int, Player] = {}
         if rows.size:
             cols = np.flatnonzero(candidates.any(axis=0))
             box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-            visible = self._people(d, candidates, box, players)
+            if self.frame >= c.learn_frames:       # every such pixel is a candidate: in the box
+                np.copyto(self._revealed_at[box], self.frame, where=beyond[box])
+            self._people(d, candidates, box, players)
+        self._grow_win = None
+        self._grow(d, players)
+        # players are written only inside these: the statistics need not scan the whole image
+        boxes = ([box] if rows.size else []) + ([self._grow_win] if self._grow_win else [])
+        visible = self._observe(d, players, boxes)
         self._forget()
         self._choose_tracked(visible)
         if self.frame >= c.learn_frames and self.frame % c.update_every == 0:
@@ -273,6 +322,7 @@ class Segmenter:
     def _absorb(self, d: np.ndarray, flat_pixels: np.ndarray) -> None:
         """Learn these pixels into the background at once (they were background all along)."""
         self.background.ravel()[flat_pixels] = d.ravel()[flat_pixels]
+        self._suspect.ravel()[flat_pixels] = False
         b = self.background.ravel()[flat_pixels]
         c = self.config
         tol = c.tol_mm + c.tol_per_m2 * (b * 1e-3) ** 2
@@ -280,29 +330,18 @@ class Segmenter:
         self._upper.ravel()[flat_pixels] = np.minimum(b + tol, 65535).astype(np.uint16)
 
     # -- components -> people -----------------------------------------------------------
-    def _people(self, d: np.ndarray, candidates: np.ndarray, box, players: np.ndarray
-                ) -> dict[int, Player]:
+    def _people(self, d: np.ndarray, candidates: np.ndarray, box, players: np.ndarray) -> None:
+        """Label the candidates within box and write each person's index into players."""
         c = self.config
         H, W = self.shape
         sub_c = candidates[box]
         sub_d = d[box]
         h, w = sub_d.shape
-        z = np.where(sub_d > 0, sub_d.astype(np.int16), _BIG)
-        thr = (z >> 5) + np.int16(c.jump_mm) if c.jump_div == 32 else \
-            (z // c.jump_div + c.jump_mm).astype(np.int16)
-        cut = np.zeros((h, w), dtype=bool)
-        dh = z[:, 1:] - z[:, :-1]
-        th = np.minimum(thr[:, 1:], thr[:, :-1])
-        cut[:, 1:] |= dh > th
-        cut[:, :-1] |= dh < -th
-        dv = z[1:, :] - z[:-1, :]
-        tv = np.minimum(thr[1:, :], thr[:-1, :])
-        cut[1:, :] |= dv > tv
-        cut[:-1, :] |= dv < -tv
+        z, thr, cut = self._cuts(sub_d)
         core = sub_c & ~cut
         labels, n = ndimage.label(core)
         if n == 0:
-            return {}
+            return
         # re-attach cut candidates to a neighbouring component they continue
         lab = labels.ravel()
         zf = z.ravel()
@@ -355,7 +394,7 @@ class Segmenter:
                 other = owner[comp]
                 if other == 0 or overlap[comp, p] > overlap[comp, other]:
                     owner[comp] = p
-        split = self._shared_components(overlap, owner, mean_d)
+        split = self._shared_components(overlap, owner, count, zm)
         # what is left: background that was learned wrong, pieces of people, new people
         x_m = -(mean_u - self.intrinsics.cx) * zm / fx
         bg_sub = self.background[box].ravel()[idx]
@@ -371,7 +410,8 @@ class Segmenter:
                 # background around it: what someone covered while it was learned
                 self._absorb(d, self._flat(idx[l == comp], box, w))
                 continue
-            owner[comp] = self._touching_player(comp, l, uu, vv, dd, owner)
+            owner[comp] = self._touching_player(comp, l, uu, vv, dd, owner) or \
+                self._same_body(mean_d[comp], mean_u[comp], (vmin[comp] + vmax[comp]) / 2)
             if not owner[comp]:
                 fresh.append(comp)
         for group in self._groups(fresh, x_m, zm, vmin, vmax):
@@ -382,8 +422,13 @@ class Segmenter:
             if g_area < c.min_area_m2 or (g_height < c.min_height_m and not g_touch):
                 continue
             g_contact = float(np.average(contact[group], weights=count[group]))
-            if g_contact > c.background_contact:
-                continue                  # part of the scene, not someone in front of it
+            g_behind = float(np.average(behind_share[group], weights=count[group]))
+            if g_contact > c.background_contact and (g_behind > 0.5 or not self._revealed_near(
+                    self._flat(idx[np.isin(l, group)], box, w))):
+                # part of the scene, not someone in front of it; unless something beside it
+                # just moved off a spot the background holds: then what it continues may be
+                # the still rest of a person who was there while the background was learned
+                continue
             g_depth = float(np.average(mean_d[group], weights=count[group]))
             g_u = float(np.average(mean_u[group], weights=count[group]))
             if g_depth > c.unknown_max_mm and \
@@ -394,11 +439,12 @@ class Segmenter:
                     self._absorb(d, self._flat(idx[l == comp], box, w))
                 continue
             p = self._touching_player(group, l, uu, vv, dd, owner) or \
-                self._behind_occluder(group, g_depth, l, uu, vv, dd, owner, idx, box, (h, w))
+                self._behind_occluder(group, g_depth, l, uu, vv, dd, owner, idx, box, (h, w)) or \
+                self._same_body(g_depth, g_u, (vmin[group].min() + vmax[group].max()) / 2)
             if p:
                 owner[group] = p
                 continue
-            p = self._reacquire(g_depth, g_u, owner)
+            p = self._reacquire(g_depth, g_u, owner, area)
             if p is None:
                 p = self._new_index(owner)
                 if p is None:
@@ -408,64 +454,68 @@ class Segmenter:
         pix_owner = owner[l]
         for comp, players_in in split.items():
             sel = np.flatnonzero(l == comp)
-            pix_owner[sel] = self._nearest_player(players_in, uu[sel], dd[sel])
+            pix_owner[sel] = self._split_by_seeds(players_in, prev[sel], uu[sel], vv[sel])
         keep = pix_owner > 0
         flat = self._flat(idx[keep], box, w)
         players.ravel()[flat] = pix_owner[keep]
-        # per-player statistics
-        visible = {}
-        po = pix_owner[keep]
-        if po.size:
-            cnt = np.bincount(po, minlength=MAX_PLAYERS + 1)
-            sd = np.bincount(po, weights=dd[keep], minlength=MAX_PLAYERS + 1)
-            su = np.bincount(po, weights=uu[keep], minlength=MAX_PLAYERS + 1)
-            for p in np.flatnonzero(cnt):
-                player = self.players[int(p)]
-                x0, z0, seen = player.x_m, player.z_m, player.last_seen
-                player.pixels = int(cnt[p])
-                player.depth_mm = float(sd[p] / cnt[p])
-                player.u = float(su[p] / cnt[p])
-                player.z_m = player.depth_mm / 1000.0
-                player.x_m = float(-(player.u - self.intrinsics.cx) * player.z_m / fx)
-                if seen == self.frame - 1:
-                    player.vx = 0.7 * player.vx + 0.3 * (player.x_m - x0)
-                    player.vz = 0.7 * player.vz + 0.3 * (player.z_m - z0)
-                player.last_seen = self.frame
-                visible[int(p)] = player
-        return visible
+
+    def _cuts(self, sub_d: np.ndarray):
+        """Depth as int16 (no reading = far), the continuity threshold per pixel, and the
+        pixels on the far side of a jump to a 4-neighbour."""
+        c = self.config
+        h, w = sub_d.shape
+        z = np.where(sub_d > 0, sub_d.astype(np.int16), _BIG)
+        thr = (z >> 5) + np.int16(c.jump_mm) if c.jump_div == 32 else \
+            (z // c.jump_div + c.jump_mm).astype(np.int16)
+        cut = np.zeros((h, w), dtype=bool)
+        dh = z[:, 1:] - z[:, :-1]
+        th = np.minimum(thr[:, 1:], thr[:, :-1])
+        cut[:, 1:] |= dh > th
+        cut[:, :-1] |= dh < -th
+        dv = z[1:, :] - z[:-1, :]
+        tv = np.minimum(thr[1:, :], thr[:-1, :])
+        cut[1:, :] |= dv > tv
+        cut[:-1, :] |= dv < -tv
+        return z, thr, cut
 
     def _flat(self, idx: np.ndarray, box, w: int) -> np.ndarray:
         """Flat indices within the box (w columns wide) -> flat indices in the full image."""
         return (idx // w + box[0].start) * self.shape[1] + (idx % w + box[1].start)
 
-    def _shared_components(self, overlap, owner, mean_d) -> dict[int, list[int]]:
-        """Components holding a large part of two or more last-frame players."""
+    def _shared_components(self, overlap, owner, count, zm) -> dict[int, list[int]]:
+        """Components that carry a real share of two or more last-frame players (at least a
+        tenth of the component and at least min_piece_m2 each): people touching in the image
+        at a continuous depth, which can happen at any distance between them (a leg reaching
+        back towards someone walking behind), so it is not gated by their mean depths."""
         split = {}
-        sizes = {p: pl.pixels for p, pl in self.players.items() if pl.last_seen == self.frame - 1}
-        if len(sizes) < 2:
+        live = [p for p, pl in self.players.items() if pl.last_seen == self.frame - 1]
+        if len(live) < 2:
             return split
+        i = self.intrinsics
+        piece = self.config.min_piece_m2 * i.fx * i.fy / np.maximum(zm, 0.1) ** 2
         for comp in np.flatnonzero(owner):
-            inside = [p for p in sizes if overlap[comp, p] > 0.2 * max(sizes[p], 1)
-                      and abs(mean_d[comp] - self.players[p].depth_mm) < 2 * self.config.gate_mm]
-            # only people at about the same depth touch in one component; one far behind
-            # the other is cut off by the depth jump already
-            depths = [self.players[p].depth_mm for p in inside]
-            if len(inside) > 1 and max(depths) - min(depths) < self.config.gate_mm:
+            need = max(0.1 * count[comp], piece[comp])
+            inside = [p for p in live if overlap[comp, p] >= need]
+            if len(inside) > 1:
                 split[int(comp)] = inside
         return split
 
-    def _nearest_player(self, candidates: list[int], u: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Each pixel to the player whose last centroid (column, depth) is closest."""
-        fx = self.intrinsics.fx
-        best = np.zeros(u.size, dtype=np.int64)
-        best_cost = np.full(u.size, np.inf)
-        for p in candidates:
-            pl = self.players[p]
-            cost = ((u - pl.u) * pl.z_m / fx) ** 2 + ((d - pl.depth_mm) / 1000.0) ** 2
-            better = cost < best_cost
-            best[better] = p
-            best_cost[better] = cost[better]
-        return best
+    @staticmethod
+    def _split_by_seeds(players_in: list[int], prev: np.ndarray, u: np.ndarray, v: np.ndarray
+                        ) -> np.ndarray:
+        """The pixels of one component shared by several players: each pixel that carries one
+        of them from the last frame (depth continuous in time) keeps them, the rest go to the
+        nearest such pixel in the image, so the boundary follows the people's outlines
+        instead of a line between their centroids."""
+        seed = np.where(np.isin(prev, players_in), prev, 0)
+        if not seed.any():
+            return np.full(u.size, players_in[0], dtype=np.int64)
+        u0, v0 = u.min(), v.min()
+        grid = np.zeros((v.max() - v0 + 1, u.max() - u0 + 1), dtype=np.int64)
+        grid[v - v0, u - u0] = seed
+        unseeded = grid == 0
+        _, (iv, iu) = ndimage.distance_transform_edt(unseeded, return_indices=True)
+        return grid[iv, iu][v - v0, u - u0]
 
     def _background_contact(self, d, lab, idx, l, n, box, w) -> np.ndarray:
         """Per component: the fraction of its outline that continues the background around it
@@ -578,18 +628,6 @@ class Segmenter:
         k = int(np.argmin(dist))
         return int(pix_owner[near[k]]) if dist[k] < self.config.attach_m else 0
 
-    def _nearby_player(self, x_m: float, z_m: float, depth_mm: float) -> int:
-        """The player of the last frame whose centroid is within attach_m (and whose depth is
-        within gate_mm) of this piece, 0 if none."""
-        best, best_dist = 0, self.config.attach_m
-        for p, pl in self.players.items():
-            if pl.last_seen != self.frame - 1 or abs(depth_mm - pl.depth_mm) > self.config.gate_mm:
-                continue
-            dist = float(np.hypot(x_m - pl.x_m, z_m - pl.z_m))
-            if dist < best_dist:
-                best, best_dist = p, dist
-        return best
-
     def _new_index(self, owner) -> int | None:
         used = set(self.players) | set(int(o) for o in owner if o)
         for p in range(1, self.config.max_people + 1):
@@ -597,20 +635,340 @@ class Segmenter:
                 return p
         return None
 
-    def _reacquire(self, depth_mm: float, u: float, owner) -> int | None:
-        """A player lost lately, near where this component is."""
-        taken = set(int(o) for o in owner if o)
+    def _revealed_near(self, flat: np.ndarray) -> bool:
+        """Whether pixels within a few pixels of these were revealed in the last
+        reveal_frames frames (read farther than the learned background)."""
+        H, W = self.shape
+        v, u = flat // W, flat % W
+        win = (slice(max(v.min() - 3, 0), min(v.max() + 4, H)),
+               slice(max(u.min() - 3, 0), min(u.max() + 4, W)))
+        recent = self._revealed_at[win] >= self.frame - self.config.reveal_frames
+        if not recent.any():
+            return False
+        mask = np.zeros(recent.shape, dtype=bool)
+        mask[v - win[0].start, u - win[1].start] = True
+        return int((ndimage.binary_dilation(mask, iterations=3) & recent & ~mask).sum()) >= 3
+
+    def _same_body(self, depth_mm: float, u: float, v: float) -> int:
+        """A player seen last frame whose centroid is within same_body_m of this piece's
+        (horizontally; and within half a tall body vertically): their head or legs reappearing
+        past someone in front, 0 if none. Two people do not stand that close: a body is about
+        0.3 m deep."""
+        i = self.intrinsics
+        z = depth_mm / 1000.0
+        x = -(u - i.cx) * z / i.fx
+        y = -(v - i.cy) * z / i.fy
+        best, best_dist = 0, self.config.same_body_m
+        for p, pl in self.players.items():
+            if pl.last_seen != self.frame - 1 or pl.full_seen < 0:
+                continue
+            tx, ty, tz = pl.track
+            if abs(z - tz) < self.config.gate_mm / 1000.0:
+                # inside the outline they had when last seen (nearly) whole, moved on by their
+                # velocity: a foot or a hand seen past whoever is in front of them
+                gone = self.frame - pl.full_seen
+                shift = pl.vx * gone * i.fx / max(tz, 0.5)
+                pad = 0.1 * i.fx / max(tz, 0.5)
+                r0, r1, c0, c1 = pl.box
+                if r0 - pad <= v <= r1 + pad and c0 - pad <= u - (-shift) <= c1 + pad:
+                    return p
+            if abs(y - ty) > 1.1:
+                continue
+            dist = float(np.hypot(x - tx, z - tz))
+            if dist < best_dist:
+                best, best_dist = p, dist
+        return best
+
+    def _reacquire(self, depth_mm: float, u: float, owner: np.ndarray, area: np.ndarray
+                   ) -> int | None:
+        """The known player this new person-sized group is, if any: one not in view so far this
+        frame (unseen, or seen only as scraps: less than scrap_m2 of them), whose track puts
+        them within reacquire_m of the group (on the floor plane) where they were last seen
+        whole, or where their velocity since would have taken them.
+
+        Scraps must not count as the person being in view: when someone walks in front of a
+        player, pieces of a hand or a foot stay visible beside the occluder, keep the player's
+        index by overlap, and would otherwise make the reappearing body a new person."""
+        owned = np.bincount(owner, weights=area, minlength=MAX_PLAYERS + 1)
         best, best_dist = None, self.config.reacquire_m
         z = depth_mm / 1000.0
         x = -(u - self.intrinsics.cx) * z / self.intrinsics.fx
         for p, pl in self.players.items():
-            if pl.last_seen >= self.frame - 1 or p in taken:
+            if owned[p] >= self.config.scrap_m2 or pl.full_seen < 0:
                 continue
-            gone = self.frame - pl.last_seen
-            dist = float(np.hypot(x - pl.x_m - pl.vx * gone, z - pl.z_m - pl.vz * gone))
+            gone = self.frame - pl.full_seen
+            tx, _, tz = pl.track
+            dist = min(float(np.hypot(x - tx, z - tz)),
+                       float(np.hypot(x - tx - pl.vx * gone, z - tz - pl.vz * gone)))
             if dist < best_dist:
                 best, best_dist = p, dist
         return best
+
+    # -- people the background model holds --------------------------------------------
+    def _grow(self, d: np.ndarray, players: np.ndarray) -> None:
+        """Extend players into the background where it holds them.
+
+        The background is learned as the farthest reading of the first frames, so a person who
+        stands on one spot through them is in it: afterwards only what they move off that spot
+        is a candidate, and the rest of them (often most) would be lost to the background for
+        as long as they stay. Here a region of no one's pixels above the floor (matching the
+        background, or candidate scraps left out) joins a player when
+        - it is closed and no bigger than a person: it does not reach the edge of a window
+          grow_margin_m around them, area <= grow_max_m2, height <= grow_max_height_m (the
+          wall is never taken, the floor is cut off by its plane);
+        - it touches them: 4-neighbours within the depth-jump threshold, or, for a piece the
+          size of a limb (<= grow_piece_m2), across a gap of at most grow_reach_m (a far arm
+          seen only past the chest);
+        - and there is evidence that the background there holds a person, not furniture:
+          something next to it was revealed (read farther than the learned background, in
+          the last reveal_frames frames: a part of the same body moved off the spot it held
+          while the background was learned; a box never does that), for a player first seen
+          within grow_new_frames; or most of its static pixels were grown into before (the
+          suspect pixels); or most of it was this player in the last frame, at their depth,
+          and it still touches them (or nothing of them moves at all: someone standing
+          perfectly still after they were found).
+        Grown pixels are players, so the slow background update never learns them; when the
+        person leaves the spot the reading goes farther than the background and is learned.
+        """
+        c = self.config
+        f = self.frame
+        # new: first seen within grow_new_frames, or while the background was being learned
+        # (then nothing can have been revealed yet: they get until grow_learned_frames after)
+        new = {p for p, pl in self.players.items()
+               if pl.first_seen == f or (pl.last_seen == f - 1 and (
+                   f - pl.first_seen <= c.grow_new_frames or
+                   (pl.first_seen < c.learn_frames and f < c.learn_frames + c.grow_learned_frames)))}
+        still = {p for p, pl in self.players.items()
+                 if f - pl.grown_at <= c.still_frames and pl.last_seen == f - 1}
+        eligible = sorted(new | still)
+        if not eligible:
+            return
+        H, W = self.shape
+        i = self.intrinsics
+        lut = np.zeros(256, dtype=bool)
+        lut[eligible] = True
+        mine = lut[players] | lut[self._previous]
+        rows = np.flatnonzero(mine.any(axis=1))
+        if rows.size == 0:
+            return
+        cols = np.flatnonzero(mine.any(axis=0))
+        near_mm = max(min([self.players[p].depth_mm for p in eligible
+                           if self.players[p].depth_mm > 0] or [1000.0]) * 0.85, 500.0)
+        mu = int(c.grow_margin_m * i.fx * 1000.0 / near_mm)
+        mv = int(c.grow_margin_m * i.fy * 1000.0 / near_mm)
+        r0, r1 = max(rows[0] - mv, 0), min(rows[-1] + 1 + 3 * mv, H)   # the feet are below
+        c0, c1 = max(cols[0] - mu, 0), min(cols[-1] + 1 + mu, W)
+        win = (slice(r0, r1), slice(c0, c1))
+        sub_d = d[win]
+        P = players[win]
+        z, thr, cut = self._cuts(sub_d)
+        free = (sub_d > 0) & (P == 0)
+        if self.floor is not None:
+            free &= sub_d <= self._floor_limit[win]
+        labels, n = ndimage.label(free & ~cut)
+        if n == 0:
+            return
+        K = MAX_PLAYERS + 1
+        N = (n + 1) * K
+        recent = self._revealed_at[win] >= f - c.reveal_frames
+        h, w = labels.shape
+        contact = np.zeros(N)
+        beside = np.zeros(N)
+        revealed = np.zeros(n + 1)
+        reach = int(c.grow_reach_m * 1000)
+        links = []                               # (region, neighbouring region, continuous)
+        # neighbours one and two pixels away (4 directions): two as well, because the far side
+        # of a jump is cut and would otherwise keep a piece from ever touching what is in
+        # front of it. Only pixels at the border of a region can have a neighbour that is
+        # not of it, so the pairs are gathered for those alone.
+        offsets = ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0))
+        Lp = np.pad(labels, 2)
+        Pp = np.pad(P, 2)
+        wp = w + 4
+        # two regions are never 4-adjacent (they would be one), so a pixel with a neighbour
+        # of another region or a player within two pixels has a pixel of no region there
+        zero = np.pad(labels == 0, 2, constant_values=True)
+        border = np.zeros((h, w), dtype=bool)
+        for dv, du in offsets:
+            border |= zero[2 + dv:2 + dv + h, 2 + du:2 + du + w]
+        bi = np.flatnonzero(border & (labels > 0))
+        pf = (bi // w + 2) * wp + bi % w + 2
+        Lf, Pf = Lp.ravel(), Pp.ravel()
+        Zf = np.pad(z, 2, constant_values=_BIG).ravel().astype(np.int32)
+        Tf = np.pad(thr, 2, constant_values=np.int16(c.jump_mm)).ravel()
+        Rf = np.pad(recent, 2).ravel()
+        la, za, ta = Lf[pf].astype(np.int64), Zf[pf], Tf[pf]
+        for dv, du in offsets:
+            nf = pf + dv * wp + du
+            lb, pb = Lf[nf], Pf[nf].astype(np.int64)
+            gap = np.abs(za - Zf[nf])
+            step = abs(dv) + abs(du) == 1
+            cont = gap <= np.minimum(ta, Tf[nf])
+            near = gap <= reach
+            pair = pb > 0
+            if step:
+                ok = pair & cont
+                contact += np.bincount(la[ok] * K + pb[ok], minlength=N)
+                other = Rf[nf] & (lb != la)
+                revealed += np.bincount(la[other], minlength=n + 1)
+            ok = pair & near
+            beside += np.bincount(la[ok] * K + pb[ok], minlength=N)
+            across = (lb > 0) & (lb != la) & near
+            if across.any():
+                links.append(np.stack([la[across], lb[across], step & cont[across]], axis=1))
+        contact = contact.reshape(n + 1, K)
+        beside = beside.reshape(n + 1, K)
+        # regions reaching the window's edge (inside the image) are the room, not a body
+        closed = np.ones(n + 1, dtype=bool)
+        for line, inside in ((labels[0], r0 > 0), (labels[-1], r1 < H), (labels[:, 0], c0 > 0),
+                             (labels[:, -1], c1 < W)):
+            if inside:
+                closed[line] = False
+        prev_px = lut[self._previous[win]] & (labels > 0)
+        prev = np.bincount(labels[prev_px].astype(np.int64) * K + self._previous[win][prev_px],
+                           minlength=N).reshape(n + 1, K)
+        relevant = closed & ((beside.sum(axis=1) > 0) | (prev.sum(axis=1) > 0))
+        if links:
+            linked = np.zeros(n + 1, dtype=bool)
+            linked[np.concatenate(links)[:, 0]] = True
+            relevant |= closed & linked
+        relevant[0] = False
+        if not relevant.any():
+            return
+        lab = np.where(relevant[labels], labels, 0).ravel()
+        sel = np.flatnonzero(lab)
+        l = lab[sel]
+        count = np.bincount(l, minlength=n + 1)
+        matches = ((sub_d >= self._lower[win]) & (sub_d <= self._upper[win])).ravel()[sel]
+        held = np.bincount(l, weights=matches, minlength=n + 1)
+        suspect = np.bincount(l, weights=self._suspect[win].ravel()[sel] & matches,
+                              minlength=n + 1)
+        dd = sub_d.ravel()[sel].astype(np.float64)
+        area = np.bincount(l, weights=dd * dd, minlength=n + 1) * 1e-6 / (i.fx * i.fy)
+        mean_d = np.bincount(l, weights=dd, minlength=n + 1) / np.maximum(count, 1)
+        h, w = labels.shape
+        vv = sel // w
+        vmin = np.full(n + 1, h, dtype=np.int64)
+        vmax = np.full(n + 1, -1, dtype=np.int64)
+        np.minimum.at(vmin, l, vv)
+        np.maximum.at(vmax, l, vv)
+        height = (vmax - vmin + 1) * mean_d * 1e-3 / i.fy
+        ok = relevant & (area <= c.grow_max_m2) & (height <= c.grow_max_height_m)
+        ok[0] = False
+        pd = sub_d[P > 0].astype(np.float64)
+        live = np.bincount(P[P > 0], weights=pd * pd, minlength=K) * 1e-6 / (i.fx * i.fy)
+        owner = np.zeros(n + 1, dtype=np.int64)
+        best = np.zeros(n + 1)
+        was_held = (suspect >= 0.5 * np.maximum(held, 1)) & (held > 0)
+        proven = np.zeros(K, dtype=bool)
+        for p in eligible:
+            pl = self.players[p]
+            touching = ok & ((contact[:, p] >= 2) |
+                             ((beside[:, p] >= 2) & (area <= c.grow_piece_m2)))
+            proven[p] = p in new and bool((touching & (revealed >= 3)).any())
+            by_touch = touching & (proven[p] | was_held)
+            by_previous = ok & (prev[:, p] > 0.5 * count) & \
+                (np.abs(mean_d - pl.depth_mm) < c.gate_mm) & \
+                (touching | (live[p] < c.scrap_m2))
+            score = np.where(by_previous, count, 0) + np.where(by_touch, beside[:, p] + 1, 0)
+            take = (by_touch | by_previous) & (score > best)
+            owner[take] = p
+            best[take] = score[take]
+        if not owner.any():
+            return
+        if links:
+            # regions that touch a grown region (not the player's moving pixels) are theirs too:
+            # a far arm beside a still chest that was itself in the background
+            link = np.unique(np.concatenate(links), axis=0)
+            ka, kb, kc = link[:, 0], link[:, 1], link[:, 2].astype(bool)
+            for _ in range(3):
+                src = owner[kb]
+                join = (owner[ka] == 0) & (src > 0) & ok[ka] & \
+                    (kc | (area[ka] <= c.grow_piece_m2)) & (proven[src] | was_held[ka])
+                if not join.any():
+                    break
+                owner[ka[join]] = src[join]
+        grown = owner[labels]
+        # the pixels cut at a jump that still continue a grown region or a player join it
+        loose = np.flatnonzero((free & cut).ravel())
+        if loose.size:
+            g = np.where(grown > 0, grown, P).ravel()
+            zf = z.ravel()
+            tf = thr.ravel()
+            lu, lv = loose % w, loose // w
+            got = np.zeros(loose.size, dtype=np.int64)
+            for du, dv, inside in ((1, 0, lu < w - 1), (-1, 0, lu > 0), (0, 1, lv < h - 1),
+                                   (0, -1, lv > 0)):
+                nb = np.where(inside, loose + du + dv * w, loose)
+                take = (got == 0) & inside & lut[g[nb]] & \
+                    (np.abs(zf[nb].astype(np.int32) - zf[loose]) <= tf[loose])
+                got[take] = g[nb[take]]
+            grown.ravel()[loose] = got
+        hit = grown > 0
+        P[hit] = grown[hit]
+        self._grow_win = win
+        self._suspect[win] |= hit
+        gd = sub_d[hit].astype(np.float64)
+        grown_m2 = np.bincount(grown[hit], weights=gd * gd, minlength=K) * 1e-6 / (i.fx * i.fy)
+        for p in np.flatnonzero(grown_m2 >= c.still_min_m2):
+            # the spot may hold them again when they return to the pose they had there, or
+            # after an occlusion; a second after the last of it was left, it no longer does
+            # (edge scraps picked up on the way do not count: they would keep this running)
+            self.players[int(p)].grown_at = f
+
+    # -- per-player statistics ----------------------------------------------------------
+    def _observe(self, d: np.ndarray, players: np.ndarray, boxes: list) -> dict[int, Player]:
+        """Each visible player's pixels, centroid and area; their track from whole sightings."""
+        if not boxes:
+            return {}
+        r0 = min(b[0].start for b in boxes)
+        r1 = max(b[0].stop for b in boxes)
+        c0 = min(b[1].start for b in boxes)
+        c1 = max(b[1].stop for b in boxes)
+        sub = np.flatnonzero(players[r0:r1, c0:c1])
+        flat = (sub // (c1 - c0) + r0) * self.shape[1] + sub % (c1 - c0) + c0
+        if flat.size == 0:
+            return {}
+        i = self.intrinsics
+        W = self.shape[1]
+        po = players.ravel()[flat].astype(np.intp)
+        dd = d.ravel()[flat].astype(np.float64)
+        K = MAX_PLAYERS + 1
+        cnt = np.bincount(po, minlength=K)
+        sd = np.bincount(po, weights=dd, minlength=K)
+        sd2 = np.bincount(po, weights=dd * dd, minlength=K)
+        su = np.bincount(po, weights=flat % W, minlength=K)
+        sv = np.bincount(po, weights=flat // W, minlength=K)
+        H = self.shape[0]
+        in_row = np.bincount(po * H + flat // W, minlength=K * H).reshape(K, H) > 0
+        in_col = np.bincount(po * W + flat % W, minlength=K * W).reshape(K, W) > 0
+        visible = {}
+        for p in np.flatnonzero(cnt):
+            player = self.players[int(p)]
+            player.pixels = int(cnt[p])
+            player.depth_mm = float(sd[p] / cnt[p])
+            player.u = float(su[p] / cnt[p])
+            player.z_m = player.depth_mm / 1000.0
+            player.x_m = float(-(player.u - i.cx) * player.z_m / i.fx)
+            player.area_m2 = float(sd2[p] * 1e-6 / (i.fx * i.fy))
+            if player.area_m2 >= self.config.scrap_m2:
+                y_m = float(-(sv[p] / cnt[p] - i.cy) * player.z_m / i.fy)
+                x0, _, z0 = player.track
+                if player.full_seen == self.frame - 1:
+                    player.vx = 0.7 * player.vx + 0.3 * (player.x_m - x0)
+                    player.vz = 0.7 * player.vz + 0.3 * (player.z_m - z0)
+                elif player.full_seen < 0:
+                    player.size_m2 = player.area_m2
+                player.size_m2 = 0.9 * player.size_m2 + 0.1 * player.area_m2
+                if player.area_m2 >= 0.7 * player.size_m2:
+                    r = np.flatnonzero(in_row[p])
+                    q = np.flatnonzero(in_col[p])
+                    player.box = (int(r[0]), int(r[-1]), int(q[0]), int(q[-1]))
+                player.track = (player.x_m, y_m, player.z_m)
+                player.full_seen = self.frame
+            player.last_seen = self.frame
+            visible[int(p)] = player
+        return visible
 
     def _forget(self) -> None:
         for p in [p for p, pl in self.players.items()
