@@ -12,32 +12,36 @@ from .kinect import Kinect, NoKinect, find_kinects
 from .transport import Transport, UsbError, UsbUnavailable
 
 SENSOR_HELP = ("where depth comes from: 'auto' (a real Kinect if one is plugged in, otherwise "
-               "the virtual one), 'kinect', 'virtual' (built-in test pattern) or 'replay:DIR' "
-               "(the virtual Kinect replaying a fakenect recording)")
+               "the virtual one), 'kinect', 'virtual' (the virtual Kinect watching a performer "
+               "rendered from bundled motion capture), 'virtual:MOTION' (a performer doing a "
+               "BVH clip or a take), 'virtual:pattern' (a test pattern) or 'replay:DIR' (the "
+               "virtual Kinect replaying a fakenect recording)")
+PATTERN = "pattern"
 
 
 @dataclass(frozen=True)
 class SensorSpec:
     kind: str                 # "auto", "kinect", "virtual" or "replay"
-    path: str | None = None
+    path: str | None = None   # replay: the recording; virtual: a motion, PATTERN, or None (demo)
 
     def __str__(self) -> str:
-        return f"replay:{self.path}" if self.kind == "replay" else self.kind
+        return self.kind if self.path is None else f"{self.kind}:{self.path}"
 
 
 def parse_sensor_spec(text: str) -> SensorSpec:
     if text in ("auto", "kinect", "virtual"):
         return SensorSpec(text)
-    if text.startswith("replay:") and len(text) > len("replay:"):
-        path = text[len("replay:"):]
-        return SensorSpec("replay", path)
+    for kind in ("replay", "virtual"):
+        if text.startswith(kind + ":") and len(text) > len(kind) + 1:
+            return SensorSpec(kind, text[len(kind) + 1:])
     raise argparse.ArgumentTypeError(
-        f"{text!r} is not a sensor: use auto, kinect, virtual or replay:DIR")
+        f"{text!r} is not a sensor: use auto, kinect, virtual, virtual:MOTION, virtual:pattern "
+        "or replay:DIR")
 
 
 def add_sensor_argument(parser: argparse.ArgumentParser, default: str = "auto") -> None:
     parser.add_argument("--sensor", type=parse_sensor_spec, default=parse_sensor_spec(default),
-                        metavar="auto|kinect|virtual|replay:DIR", help=SENSOR_HELP)
+                        metavar="auto|kinect|virtual[:MOTION]|replay:DIR", help=SENSOR_HELP)
 
 
 @dataclass
@@ -55,7 +59,7 @@ class SensorChoice:
 
 
 def _virtual(spec: SensorSpec, realtime: bool) -> SensorChoice:
-    from .sources import FakenectSource, TestPattern
+    from .sources import FakenectSource, RenderedAhead, TestPattern
     from .virtual import VirtualKinect, VirtualTransport
     if spec.kind == "replay":
         if not os.path.isdir(spec.path):
@@ -65,9 +69,15 @@ def _virtual(spec: SensorSpec, realtime: bool) -> SensorChoice:
         vk = VirtualKinect(source=source, realtime=realtime)
         return SensorChoice(VirtualTransport(vk), "replay",
                             f"the virtual Kinect replaying {spec.path}", vk)
-    vk = VirtualKinect(source=TestPattern(), realtime=realtime)
-    return SensorChoice(VirtualTransport(vk), "virtual",
-                        "the virtual Kinect (built-in test pattern)", vk)
+    if spec.path == PATTERN:
+        source, what = TestPattern(), "built-in test pattern"
+    else:
+        # Built before any device is opened, so a motion that cannot be used stops here (exit 2).
+        from ..body.source import performer_source
+        performer = performer_source(spec.path)
+        source, what = RenderedAhead(performer), performer.name
+    vk = VirtualKinect(source=source, realtime=realtime)
+    return SensorChoice(VirtualTransport(vk), "virtual", f"the virtual Kinect ({what})", vk)
 
 
 def choose_sensor(spec: SensorSpec, realtime: bool = True, say=None) -> SensorChoice:

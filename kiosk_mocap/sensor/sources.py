@@ -9,6 +9,9 @@ the device's own calibration first.
 from __future__ import annotations
 
 import itertools
+import queue
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -109,3 +112,60 @@ class FakenectSource:
                 yield SourceFrame(raw, RAW11, entry.walltime - first)
             if not self.loop:
                 return
+
+
+PRIME_FRAMES = 5
+PRIME_TIMEOUT_S = 2.0
+
+
+class RenderedAhead:
+    """Another source's frames, made ahead of time in a background thread.
+
+    A rendered performer takes nearly a whole frame period to draw at 640x480; drawing ahead
+    into a bounded queue (`ahead` frames, about a second) lets the virtual Kinect stream in real
+    time through the occasional slow frame. An error in the source reaches the reader.
+    """
+
+    def __init__(self, source: FrameSource, ahead: int = 30):
+        self.source = source
+        self.name = source.name
+        self.calibration = source.calibration
+        self.ahead = ahead
+
+    def frames(self) -> Iterator[SourceFrame]:
+        made: queue.Queue = queue.Queue(maxsize=self.ahead)
+        stop = threading.Event()
+        end = object()
+
+        def produce() -> None:
+            try:
+                for frame in self.source.frames():
+                    while not stop.is_set():
+                        try:
+                            made.put(frame, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+                    if stop.is_set():
+                        return
+                made.put(end)
+            except BaseException as exc:   # handed to the reader, which raises it
+                made.put(exc)
+
+        worker = threading.Thread(target=produce, name=f"render {self.name}", daemon=True)
+        worker.start()
+        # Start with a few frames in hand, so the first ones are not late (and dropped).
+        primed = time.monotonic() + PRIME_TIMEOUT_S
+        while made.qsize() < min(self.ahead, PRIME_FRAMES) and worker.is_alive() and time.monotonic() < primed:
+            time.sleep(0.005)
+        try:
+            while True:
+                item = made.get()
+                if item is end:
+                    return
+                if isinstance(item, BaseException):
+                    raise item
+                yield item
+        finally:
+            stop.set()
+            worker.join(timeout=2.0)

@@ -59,7 +59,7 @@ def test_kinect_sensor_without_a_kinect_is_a_clear_error(run, capsys):
 
 def test_record_depth_then_replay_it(run, tmp_path, capsys):
     out = tmp_path / "rec"
-    assert run(["record-depth", "--frames", "4", "-o", str(out), "--sensor", "virtual"]) == 0
+    assert run(["record-depth", "--frames", "4", "-o", str(out), "--sensor", "virtual:pattern"]) == 0
     rec = FakenectReader(out)
     assert len(rec) == 4 and rec.calibration.source == "recording"
     frames = [raw for _, raw in rec.depth_frames()]
