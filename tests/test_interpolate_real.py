@@ -44,7 +44,7 @@ def test_measured_figures_on_real_pairs(figures, capsys):
         print(f"pairs where spline's seam jumps (summed) <= linear's: {int(better.sum())} of {len(pairs)}")
         for method in ("linear", "spline"):
             v = fig[method]
-            print(f"{method} seam jump entering {np.nanmean(v[:, 1]):.3f} m/s, leaving {np.nanmean(v[:, 2]):.3f} m/s")
+            print(f"{method} seam jump leaving a take {np.nanmean(v[:, 1]):.3f} m/s, entering the next {np.nanmean(v[:, 2]):.3f} m/s")
     for method in ("slerp", "spline"):
         assert fig[method][:, 0].max() < 1e-4      # under 0.1 mm
     for method in ("linear", "thesis"):
