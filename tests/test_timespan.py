@@ -96,3 +96,20 @@ def test_seconds_round_trip_exactly_to_100_ns(ticks):
 @given(st.lists(st.integers(min_value=-3 * TICKS_PER_DAY, max_value=3 * TICKS_PER_DAY), max_size=40))
 def test_array_formatting_matches_one_at_a_time(ticks):
     assert format_ticks_array(np.array(ticks, dtype=np.int64)) == [format_ticks(t) for t in ticks]
+
+
+@pytest.mark.parametrize("text, ticks", [
+    ("PT0.0446657S", 446657),
+    ("PT0S", 0),
+    ("P1DT2H3M4.5S", ((24 + 2) * 3600 + 3 * 60 + 4) * 10_000_000 + 5_000_000),
+    ("-PT1M", -60 * 10_000_000),
+    (" PT36H ", 36 * 3600 * 10_000_000),
+])
+def test_the_xs_duration_form_xmlserializer_writes_is_read_too(text, ticks):
+    assert parse_ticks(text) == ticks
+
+
+@pytest.mark.parametrize("text", ["P", "PT", "P1Y", "PT1.5H", "PT0.12345678S"])
+def test_bad_durations_are_refused(text):
+    with pytest.raises(ValueError):
+        parse_ticks(text)

@@ -1,5 +1,9 @@
 """.NET TimeSpan strings, as the take XML stores KeyTime: `[-][d.]hh:mm:ss[.fffffff]`.
 
+That is what the thesis's files hold (TimeSpan.ToString()). XmlSerializer itself writes a
+TimeSpan property as an xs:duration (`PT0.0446657S`, XmlConvert's form) on .NET Core and
+as an empty element on .NET Framework, so the reader also accepts the duration form.
+
 A TimeSpan counts ticks of 100 ns. Everything here works in integer ticks so that a time read
 from a file and written back is the same string, and seconds are only a view of the ticks.
 """
@@ -24,11 +28,40 @@ _TIMESPAN = re.compile(
     re.ASCII)
 
 
+_DURATION = re.compile(
+    r"\s*(?P<sign>-)?P(?:(?P<days>\d+)D)?(?:T(?:(?P<hours>\d+)H)?(?:(?P<minutes>\d+)M)?"
+    r"(?:(?P<seconds>\d+)(?:\.(?P<fraction>\d+))?S)?)?\s*", re.ASCII)
+
+
+def _parse_duration(text: str) -> int | None:
+    """Ticks of an xs:duration with days, hours, minutes and seconds only; None if it is not one."""
+    match = _DURATION.fullmatch(text)
+    if match is None or not any(match[g] for g in ("days", "hours", "minutes", "seconds")):
+        return None
+    if text.rstrip().endswith("T"):
+        return None
+    fraction = match["fraction"] or ""
+    if len(fraction) > 7:
+        raise ValueError(f"{text.strip()!r}: at most 7 fraction digits (a TimeSpan counts 100 ns"
+                         f" ticks), got {len(fraction)}")
+    ticks = (int(match["days"] or 0) * TICKS_PER_DAY + int(match["hours"] or 0) * _TICKS_PER_HOUR
+             + int(match["minutes"] or 0) * _TICKS_PER_MINUTE
+             + int(match["seconds"] or 0) * TICKS_PER_SECOND + int(fraction.ljust(7, "0") or 0))
+    if ticks > MAX_TICKS:
+        raise ValueError(f"{text.strip()!r} is beyond the TimeSpan range (about 29,000 years)")
+    return -ticks if match["sign"] else ticks
+
+
 def parse_ticks(text: str) -> int:
-    """The number of 100 ns ticks in a TimeSpan string; ValueError says what is wrong."""
+    """The number of 100 ns ticks in a TimeSpan string (or its xs:duration form); ValueError
+    says what is wrong."""
     if not isinstance(text, str):
         raise ValueError(f"a TimeSpan must be text, not {type(text).__name__}")
     match = _TIMESPAN.fullmatch(text)
+    if match is None and "P" in text:
+        duration = _parse_duration(text)
+        if duration is not None:
+            return duration
     if match is None:
         if not text.strip():
             raise ValueError("the time is empty; expected [-][d.]hh:mm:ss[.fffffff]")
