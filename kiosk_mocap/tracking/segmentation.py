@@ -879,8 +879,10 @@ class Segmenter:
         if links:
             # regions that touch a grown region (not the player's moving pixels) are theirs too:
             # a far arm beside a still chest that was itself in the background
-            link = np.unique(np.concatenate(links), axis=0)
-            ka, kb, kc = link[:, 0], link[:, 1], link[:, 2].astype(bool)
+            # Unique rows as one integer each: np.unique(axis=0) sorts structured rows, ~10x slower.
+            link = np.concatenate(links).astype(np.int64)
+            code = np.unique((link[:, 0] * (n + 1) + link[:, 1]) * 2 + link[:, 2])
+            ka, kb, kc = code // 2 // (n + 1), code // 2 % (n + 1), (code % 2).astype(bool)
             for _ in range(3):
                 src = owner[kb]
                 join = (owner[ka] == 0) & (src > 0) & ok[ka] & \
