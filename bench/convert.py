@@ -27,8 +27,6 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-MSRC = ROOT / ".." / "shared" / "data" / "msrc12"
 
 
 def peak_rss_mb() -> float:
@@ -38,25 +36,6 @@ def peak_rss_mb() -> float:
         if line.startswith("VmHWM:"):
             return int(line.split()[1]) / 1024
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def make_take(path: Path, frames: int) -> None:
-    import numpy as np
-
-    from kiosk_mocap.formats.kinect_xml import TakeWriter
-    from kiosk_mocap.formats.msrc12 import read_msrc12
-
-    sources = [read_msrc12(p) for p in sorted(MSRC.glob("*.csv"))]
-    written, offset = 0, 0.0
-    with TakeWriter(path, {"source": "MSRC-12 takes, concatenated for the benchmark"}, overwrite=True) as writer:
-        while written < frames:
-            for take in sources:
-                n = min(len(take), frames - written)
-                if n <= 0:
-                    break
-                writer.append_many(offset + take.times[:n], take.positions[:n], take.states[:n])
-                written += n
-                offset += take.times[n - 1] + float(np.median(np.diff(take.times)))
 
 
 def child_floor(xml: str) -> int:
@@ -114,7 +93,9 @@ def main() -> None:
     frames = int(args.minutes * 60 * 30)
     xml = workdir / "hour.xml"
     start = time.perf_counter()
-    make_take(xml, frames)
+    sys.path.insert(0, str(Path(__file__).parent))
+    from msrc_take import write_msrc_take
+    write_msrc_take(xml, frames)
     print(f"take: {frames} frames ({args.minutes:g} min at 30 fps), {xml.stat().st_size / 1e6:.0f} MB "
           f"of XML, written in {time.perf_counter() - start:.1f} s")
 

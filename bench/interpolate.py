@@ -25,33 +25,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-MSRC = ROOT / ".." / "shared" / "data" / "msrc12"
-
-
-def make_take(path: Path, frames: int, seed: int = 0) -> None:
-    import numpy as np
-
-    from kiosk_mocap.formats.kinect_xml import TakeWriter
-    from kiosk_mocap.formats.msrc12 import read_msrc12
-
-    rng = np.random.default_rng(seed)
-    sources = [read_msrc12(p) for p in sorted(MSRC.glob("*.csv"))]
-    written, offset = 0, 0.0
-    with TakeWriter(path, {"source": "MSRC-12 takes, concatenated for the benchmark"}, overwrite=True) as writer:
-        while written < frames:
-            for take in sources:
-                n = min(len(take), frames - written)
-                if n <= 0:
-                    break
-                states = take.states[:n].copy()
-                positions = take.positions[:n].copy()
-                for start in range(30, n - 40, 60):          # a 0.3 s blank every 2 s
-                    joint = rng.integers(20)
-                    states[start:start + 9, joint] = 0
-                    positions[start:start + 9, joint] = 0.0
-                writer.append_many(offset + take.times[:n], positions, states)
-                written += n
-                offset += take.times[n - 1] + float(np.median(np.diff(take.times)))
+sys.path.insert(0, str(ROOT / "bench"))
+from msrc_take import write_msrc_take  # noqa: E402
 
 
 def timed(fn, repeat: int) -> float:
@@ -80,7 +55,7 @@ def main() -> None:
     frames = int(args.minutes * 60 * 30)
     xml = workdir / "hour.xml"
     start = time.perf_counter()
-    make_take(xml, frames)
+    write_msrc_take(xml, frames, blank_every_s=2.0)
     print(f"take: {frames} frames ({args.minutes:g} min at 30 fps), {xml.stat().st_size / 1e6:.0f} MB "
           f"of XML, written in {time.perf_counter() - start:.1f} s")
 

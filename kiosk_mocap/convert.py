@@ -15,7 +15,7 @@ import numpy as np
 from .errors import InputError
 from .formats.atomic import atomic_output
 from .formats.bvh_write import PROFILES, BvhWriter
-from .motion.rest_pose import NotEnoughData, RestSkeleton, estimate_rest_skeleton, fill_untracked
+from .motion.rest_pose import NotEnoughData, RestSkeleton, check_take, estimate_rest_skeleton, fill_untracked
 from .motion.rotations import euler_to_matrix, matrix_to_euler, matrix_to_quat, quat_to_matrix, slerp, continuous_euler
 from .motion.solve import (forward_kinematics, global_rotations, hinge_references, local_rotations,
                            rig_offsets, smooth_hinges)
@@ -94,11 +94,8 @@ def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humani
         raise InputError(f"unknown profile {profile!r}", hint=f"choose one of {', '.join(PROFILES)}")
     if units not in UNITS:
         raise InputError(f"unknown units {units!r}", hint=f"choose one of {', '.join(UNITS)}")
-    if len(take) == 0:
-        raise InputError("the take has no frames", path=source)
+    check_take(take, source, every_joint=False)
     times, positions, states = take.times, take.positions, take.states
-    if np.any(np.diff(times) < 0):
-        raise InputError("frame times go backwards", path=source)
     gap_fill = None
     if fill is not None:
         from .motion.fill import METHODS as FILL_METHODS, fill_gaps
@@ -110,15 +107,8 @@ def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humani
         take.positions, take.states = filled_gaps.positions, filled_gaps.states
         positions, states = take.positions, take.states
         gap_fill = filled_gaps.summary()
-    seen_any = states != TrackingState.NOT_TRACKED
-    if not seen_any.any():
-        raise InputError("no joint is tracked in any frame: there is no motion to convert", path=source)
-    never = np.flatnonzero(~seen_any.any(axis=0))
-    if never.size:
-        raise InputError("these joints are never tracked in the take: "
-                         + ", ".join(JOINT_NAMES[j] for j in never), path=source,
-                         hint="a BVH skeleton needs every joint seen at least once")
-    filled = int((~seen_any).sum())
+    check_take(take, source)
+    filled = int((states == TrackingState.NOT_TRACKED).sum())
     fill_untracked(times, positions, states)
     try:
         rest = estimate_rest_skeleton(positions, states, symmetric=symmetric)

@@ -226,7 +226,6 @@ def blank_and_fill_errors(times: np.ndarray, positions: np.ndarray, states: np.n
     was there. Returns per method the error of each blank (same blanks for every method)."""
     rng = np.random.default_rng(seed)
     times = np.asarray(times, dtype=np.float64)
-    n = len(times)
     dt = float(np.median(np.diff(times)))
     width = max(1, int(round(blank_s / dt)))
     tracked = states == TrackingState.TRACKED

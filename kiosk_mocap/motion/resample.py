@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..skeleton import JOINT_NAMES, Take, TrackingState
+from ..skeleton import Take, TrackingState
 from .hermite import hermite_points, hermite_rotations, sample_angular_velocities, sample_velocities
-from .rest_pose import NotEnoughData, RestSkeleton, estimate_rest_skeleton, fill_untracked
+from .rest_pose import NotEnoughData, RestSkeleton, check_take, estimate_rest_skeleton, fill_untracked
 from .rotations import slerp
 from .skeletal import Motion, level, rebuild, solve_motion, unlevel
 from .space import camera_to_character_rotation
@@ -62,18 +62,7 @@ def prepare_skeletal(take: Take, source: str | None = None,
                      symmetric: bool = True) -> tuple[np.ndarray, RestSkeleton, np.ndarray]:
     """Checks a take can be fixed to a skeleton; returns (positions with NotTracked joints
     filled, a copy), its rest skeleton, and the levelling rotation."""
-    if len(take) == 0:
-        raise InputError("the take has no frames", path=source)
-    if np.any(np.diff(take.times) < 0):
-        raise InputError("frame times go backwards", path=source)
-    seen = take.states != TrackingState.NOT_TRACKED
-    if not seen.any():
-        raise InputError("no joint is tracked in any frame: there is no motion", path=source)
-    never = np.flatnonzero(~seen.any(axis=0))
-    if never.size:
-        raise InputError("these joints are never tracked in the take: "
-                         + ", ".join(JOINT_NAMES[j] for j in never), path=source,
-                         hint="solving joint rotations needs every joint seen at least once")
+    check_take(take, source)
     positions = take.positions.copy()
     fill_untracked(take.times, positions, take.states)
     try:

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..skeleton import BONE_CHILD, JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, MIRROR, PARENTS, TrackingState
+from ..errors import InputError
+from ..skeleton import BONE_CHILD, JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, MIRROR, PARENTS, Take, TrackingState
 from .rotations import normalize
 from .solve import TPOSE_DIRECTIONS, pelvis_frame, shoulder_frame
 
@@ -23,6 +24,24 @@ TRIANGLES = (
     (pelvis_frame, J["HipCenter"], (J["Spine"], J["HipLeft"], J["HipRight"])),
     (shoulder_frame, J["ShoulderCenter"], (J["Head"], J["ShoulderLeft"], J["ShoulderRight"])),
 )
+
+
+def check_take(take: Take, source: str | None = None, every_joint: bool = True) -> np.ndarray:
+    """The checks before a take is given a fixed skeleton: it has frames in time order, some
+    joint is seen, and (every_joint) each joint is seen at least once. Returns which joints are
+    ever seen; InputError (exit 2) says what is wrong."""
+    if len(take) == 0:
+        raise InputError("the take has no frames", path=source)
+    if np.any(np.diff(take.times) < 0):
+        raise InputError("frame times go backwards", path=source)
+    seen = (take.states != TrackingState.NOT_TRACKED).any(axis=0)
+    if not seen.any():
+        raise InputError("no joint is tracked in any frame: there is no motion", path=source)
+    if every_joint and not seen.all():
+        raise InputError("these joints are never tracked in the take: "
+                         + ", ".join(JOINT_NAMES[j] for j in np.flatnonzero(~seen)), path=source,
+                         hint="a fixed skeleton needs every joint seen at least once")
+    return seen
 
 
 class NotEnoughData(ValueError):

@@ -46,7 +46,7 @@ import numpy as np
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, Take, TrackingState
 from .hermite import ease, hermite_points, hermite_rotations, relative_rotvec
-from .rest_pose import NotEnoughData, estimate_rest_skeleton, fill_untracked
+from .rest_pose import NotEnoughData, check_take, estimate_rest_skeleton, fill_untracked
 from .rotations import slerp
 from .skeletal import level, rebuild, solve_motion, unlevel
 from .space import camera_to_character_rotation, floor_height
@@ -129,14 +129,7 @@ def _check(takes: list[Take], names: list[str], method: str) -> np.ndarray:
         raise InputError("joining needs at least two takes")
     layouts = []
     for take, name in zip(takes, names):
-        if len(take) == 0:
-            raise InputError("the take has no frames", path=name)
-        if np.any(np.diff(take.times) < 0):
-            raise InputError("frame times go backwards", path=name)
-        seen = (take.states != TrackingState.NOT_TRACKED).any(axis=0)
-        if not seen.any():
-            raise InputError("no joint is tracked in any frame: there is nothing to join", path=name)
-        layouts.append(seen)
+        layouts.append(check_take(take, name, every_joint=False))
     for layout, name in zip(layouts[1:], names[1:]):
         if not np.array_equal(layout, layouts[0]):
             only_first = [JOINT_NAMES[j] for j in np.flatnonzero(layouts[0] & ~layout)]
