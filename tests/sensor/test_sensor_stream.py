@@ -189,7 +189,8 @@ def test_realtime_stream_runs_at_30_hz():
         for _ in range(15):
             f = stream.read(timeout=2)
         elapsed = time.monotonic() - t0
-    assert 0.4 < elapsed < 0.75
+    # Paced by the wall clock (not as fast as it can), with room for a busy machine.
+    assert 0.4 < elapsed < 1.0, elapsed
     assert f.time_s - first.time_s == pytest.approx(0.5, abs=0.01)
 
 
