@@ -121,3 +121,22 @@ def test_info_reports_timing_tracking_and_bone_lengths(tmp_path):
     assert info["bones"]["ElbowLeft-WristLeft"]["median_m"] == pytest.approx(np.median(forearm), abs=1e-6)
     text = run("info", take_path).stdout
     assert "NotTracked" in text and "ElbowLeft-WristLeft" in text
+
+
+def test_a_full_disk_is_said_plainly_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    import errno
+    import os
+
+    take_path = tmp_path / "t.xml"
+    take, _ = rigid_take(frames=10)
+    kinect_xml.write_take(take, take_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    # The disk fills up as the finished BVH is flushed to it.
+    monkeypatch.setattr(os, "fsync", full)
+    assert cli.main(["convert", str(take_path)]) == 1
+    assert "disk is full" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before     # no BVH, no temporary file
