@@ -24,7 +24,7 @@ def add_parser(subparsers, name):
     p.add_argument("take", help="the take, TAKE.xml")
     p.add_argument("-o", "--output", required=True, help="the filled take to write, OUT.xml")
     p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
-                   help=f"nearest, linear, spline (cubic Hermite, default) or pchip")
+                   help="nearest, linear, spline (cubic Hermite, default) or pchip")
     p.add_argument("--max-gap", type=float, default=DEFAULT_MAX_GAP, metavar="SECONDS",
                    help=f"longest gap to fill, seconds (default {DEFAULT_MAX_GAP:g})")
     p.add_argument("--include-inferred", action="store_true",

@@ -374,7 +374,6 @@ class Segmenter:
         fx, fy = self.intrinsics.fx, self.intrinsics.fy
         zm = mean_d / 1000.0
         area = count * (zm / fx) * (zm / fy)
-        height = (vmax - vmin + 1) * zm / fy
         touches = (vmin <= 0) | (vmax >= H - 1)
         # overlap with last frame's players
         prev = self._previous[box].ravel()[idx].astype(np.int64)

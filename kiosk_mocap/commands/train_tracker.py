@@ -1,0 +1,66 @@
+"""kiosk-mocap train-tracker: train the body-part forest of the skeleton tracker.
+
+Renders training frames with the synthetic performer from the given motions (random bodies,
+sensor placements, headings within +-80 degrees, Kinect noise on most frames), samples
+pixels of each frame, trains a randomized decision forest (scikit-learn, needed for training
+only) and writes it as a numpy model file that `kiosk-mocap track --model` reads. The same
+motions, options and seed give the same model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputError
+from .arguments import whole_number
+
+
+def add_parser(subparsers, name):
+    p = subparsers.add_parser(
+        name, help="train the skeleton tracker's body-part forest on synthetic depth",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--motions", nargs="+", required=True, metavar="FILE",
+                   help="BVH files or Kinect XML takes to render training frames from")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL",
+                   help="the model file to write (.npz)")
+    p.add_argument("--frames", type=whole_number(1, 10 ** 6), default=1200, metavar="N",
+                   help="training frames to render (1200)")
+    p.add_argument("--pixels", type=whole_number(10, 100000), default=300, metavar="N",
+                   help="pixels sampled per frame (300)")
+    p.add_argument("--trees", type=whole_number(1, 64), default=3, metavar="N",
+                   help="trees in the forest (3)")
+    p.add_argument("--depth", type=whole_number(1, 40), default=20, metavar="N",
+                   help="maximum tree depth (20)")
+    p.add_argument("--pool", type=whole_number(2, 20000), default=600, metavar="N",
+                   help="random offset pairs the trees choose their features from (600)")
+    p.add_argument("--tried", type=whole_number(1, 20000), default=40, metavar="N",
+                   help="features of the pool tried at each node (40)")
+    p.add_argument("--seed", type=whole_number(0, 2 ** 31 - 1), default=0, metavar="S",
+                   help="seed for everything random in training (0)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..tracking.training import TrainOptions, train
+    out = Path(args.output)
+    if out.is_dir():
+        raise InputError("is a folder; give the model file name", out)
+    if not out.resolve().parent.is_dir():
+        raise InputError(f"the folder {out.resolve().parent} does not exist", out)
+    for m in args.motions:
+        if not Path(m).is_file():
+            raise InputError("no such motion file", m)
+    options = TrainOptions(frames=args.frames, pixels_per_frame=args.pixels, trees=args.trees,
+                           depth=args.depth, pool=args.pool, tried=min(args.tried, args.pool),
+                           seed=args.seed)
+    say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))
+    started = time.perf_counter()
+    model = train(args.motions, options, progress=say)
+    model.save(out)
+    print(f"wrote {out}: {model.forest.trees} trees, {len(model.forest.feature)} nodes, "
+          f"{out.stat().st_size / 1e6:.1f} MB, trained in {time.perf_counter() - started:.0f} s")
+    return 0

@@ -1,0 +1,169 @@
+"""Measuring the tracker on the synthetic performer against the ground truth.
+
+Each case renders a motion with `body.stage` (a distance, heading, body, noise on or off),
+the empty room first for `lead_in` frames (the segmentation learns its background), then
+the performance; the tracker runs on every frame and each frame is scored against the true
+joints. A frame is scored when the performer's HipCenter is within `score_range` metres of
+the sensor (the issue's targets speak of a person 1.5-3.5 m away; walks pass through other
+distances on the way) and a joint only when its truth is inside the image and the sensor's
+range. A joint that is NotTracked counts as not within 10 cm.
+
+Figures per joint: share of scored frames within 10 cm (`within`), mean error over the frames
+with an estimate (`mean_error_m`), and of the frames it was reported Tracked the share
+within 10 cm (`tracked_precision`); the time per frame of the whole tracker and of the
+segmentation alone, measured in the same process.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..body.motion import Motion
+from ..body.noise import sense
+from ..body.scene import render_people
+from ..body.stage import StageOptions, build_sequence
+from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, TrackingState
+from .model import TrackerModel
+from .segmentation import Segmenter
+from .tracker import Tracker
+
+HIT_M = 0.10
+
+
+@dataclass
+class Case:
+    distance: float = 2.5
+    yaw_deg: float = 0.0
+    body: int | str = "average"
+    noise: bool = True
+    seed: int = 0
+
+
+@dataclass
+class Tally:
+    """Sums over scored (frame, joint) pairs."""
+    scored: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    within_smoothed: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    estimated: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    error_sum: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT))
+    tracked: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    tracked_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    frames: int = 0
+    track_s: list = field(default_factory=list)
+    segment_s: list = field(default_factory=list)
+
+    def add(self, truth, positions, smoothed, states, in_view) -> None:
+        err = np.linalg.norm(positions - truth, axis=1)
+        err_s = np.linalg.norm(smoothed - truth, axis=1)
+        has = states != TrackingState.NOT_TRACKED
+        hit = has & (err <= HIT_M)
+        self.frames += 1
+        self.scored += in_view
+        self.within += in_view & hit
+        self.within_smoothed += in_view & has & (err_s <= HIT_M)
+        est = in_view & has
+        self.estimated += est
+        self.error_sum += np.where(est, err, 0.0)
+        tr = in_view & (states == TrackingState.TRACKED)
+        self.tracked += tr
+        self.tracked_within += tr & hit
+
+    def merge(self, other: "Tally") -> None:
+        for name in ("scored", "within", "within_smoothed", "estimated", "error_sum",
+                     "tracked", "tracked_within"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        self.frames += other.frames
+        self.track_s += other.track_s
+        self.segment_s += other.segment_s
+
+    def report(self) -> dict:
+        def share(a, b):
+            return np.where(b > 0, a / np.maximum(b, 1), np.nan)
+        core = [JOINT_INDEX[n] for n in ("Head", "ShoulderCenter", "Spine", "HipCenter")]
+        per = {}
+        w, ws = share(self.within, self.scored), share(self.within_smoothed, self.scored)
+        me = share(self.error_sum, self.estimated)
+        tp = share(self.tracked_within, self.tracked)
+        for j, n in enumerate(JOINT_NAMES):
+            per[n] = {"within_10cm": _f(w[j]), "within_10cm_smoothed": _f(ws[j]),
+                      "mean_error_m": _f(me[j]), "tracked_share": _f(share(self.tracked[j], self.scored[j])),
+                      "tracked_precision": _f(tp[j])}
+        tot = self.scored.sum()
+        return {
+            "frames": self.frames,
+            "all_within_10cm": _f(self.within.sum() / tot) if tot else None,
+            "all_within_10cm_smoothed": _f(self.within_smoothed.sum() / tot) if tot else None,
+            "core_within_10cm": {JOINT_NAMES[j]: _f(w[j]) for j in core},
+            "tracked_precision": _f(self.tracked_within.sum() / self.tracked.sum())
+            if self.tracked.sum() else None,
+            "tracked_share": _f(self.tracked.sum() / tot) if tot else None,
+            "mean_error_m": _f(self.error_sum.sum() / self.estimated.sum())
+            if self.estimated.sum() else None,
+            "median_track_ms": _f(1000 * np.median(self.track_s)) if self.track_s else None,
+            "median_segment_ms": _f(1000 * np.median(self.segment_s)) if self.segment_s else None,
+            "joints": per,
+        }
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return None if not np.isfinite(x) else round(x, 4)
+
+
+def in_view(joints: np.ndarray, intrinsics, lo: float = 0.5, hi: float = 4.5) -> np.ndarray:
+    z = joints[:, 2]
+    ok = np.isfinite(joints).all(axis=1) & (z >= lo) & (z <= hi)
+    zz = np.where(ok, z, 1.0)
+    u = intrinsics.cx - intrinsics.fx * joints[:, 0] / zz
+    v = intrinsics.cy - intrinsics.fy * joints[:, 1] / zz
+    return ok & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+
+
+def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 320,
+                  frames: int | None = None, lead_in: int = 15, smoothing: str = "default",
+                  score_range: tuple[float, float] = (1.5, 3.5), time_segmentation: bool = True
+                  ) -> Tally:
+    seq = build_sequence(motion, StageOptions(distance=case.distance, yaw_deg=case.yaw_deg,
+                                              body=case.body, noise=case.noise, seed=case.seed,
+                                              width=width))
+    intr = seq.camera.intrinsics
+    tracker = Tracker(intr, model, smoothing=smoothing)
+    alone = Segmenter(tracker.intrinsics) if time_segmentation else None
+    empty = render_people(seq.background, [])
+    tally = Tally()
+    for _ in range(lead_in):
+        mm = sense(empty.depth, empty.cos, seq.camera, seq.model, seq.noise, seq.rng).mm
+        tracker.update(mm)
+        if alone is not None:
+            alone.update(mm)
+    count = seq.frame_count if frames is None else min(frames, seq.frame_count)
+    hip = JOINT_INDEX["HipCenter"]
+    for k in range(count):
+        f = seq.frame(k)
+        if alone is not None:
+            t0 = time.perf_counter()
+            alone.update(f.mm)
+            tally.segment_s.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        out = tracker.update(f.mm)
+        tally.track_s.append(time.perf_counter() - t0)
+        truth = f.joints[0]
+        if not (score_range[0] <= truth[hip, 2] <= score_range[1]):
+            continue
+        tally.add(truth, out.positions, out.smoothed, out.states, in_view(truth, intr))
+    return tally
+
+
+def cases_grid(distances, yaws, bodies, noise: bool, seed: int = 0) -> list[Case]:
+    out = []
+    i = 0
+    for d in distances:
+        for y in yaws:
+            for b in bodies:
+                out.append(Case(d, y, b, noise, seed + i))
+                i += 1
+    return out

@@ -1,0 +1,187 @@
+"""Assembling the 20 joints from the proposals: a skeleton fit with memory.
+
+`SkeletonFit.update(proposals)` walks the hierarchy from HipCenter outwards (every parent
+before its children) and decides each joint:
+
+- **Tracked** — its proposal is confident (enough supporting surface), the bone to its parent
+  has about the length learned for this person (`length_ratio` times it, give or take
+  `length_slack_m`), and it did not jump implausibly far from where it was Tracked in the
+  previous frame (`max_step_m`).
+- **Inferred** — otherwise, when there is something to go on: while the joint was seen in the
+  last `max_stale` frames it keeps its offset to its parent from the previous frame (the
+  previous frame as the prior), stretched to the learned bone length; after that, or with no
+  previous frame, its proposal however uncertain (so a joint is never stuck on a stale
+  prior).
+- **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
+  or nearer than 0.4 m / beyond 4.5 m).
+
+Bone lengths are learned per person: the median of the lengths measured between two Tracked
+joints over the first `learn_frames` measurements, then followed slowly (`follow`) by
+measurements within 25 % of the estimate only, so they stay stable over a take; `reset()`
+forgets them (a new person). Left and right are kept consistent: when both sides'
+proposals of a pair land on the same spot only the side that was there before keeps it, and a side flip of
+a limb's proposal (the forest's commonest mistake) is a jump away from where the joint was
+Tracked, so the joint keeps its place from the previous frame instead (Inferred). Swapping
+pairs explicitly (to fit the previous frame better, or to lie the right way round along the
+shoulders' and hips' axis) was tried and measured worse on the training motions, so the
+fit does not do it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..sensor.depth import DepthIntrinsics
+from ..skeleton import JOINT_COUNT, JOINT_NAMES, MIRROR, PARENTS, TrackingState
+
+_PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
+                   if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
+
+
+@dataclass
+class FitConfig:
+    min_confidence_m2: float = 0.0015
+    length_ratio: tuple[float, float] = (0.65, 1.35)
+    length_slack_m: float = 0.06
+    max_stale: int = 8
+    max_step_m: float = 0.35        # farther from the last Tracked place: not used at all
+    track_step_m: float = 0.35      # farther from the last Tracked place: not Tracked
+    learn_frames: int = 15
+    follow: float = 0.02
+    same_spot_m: float = 0.06
+    range_m: tuple[float, float] = (0.4, 4.5)
+
+
+@dataclass
+class SkeletonFit:
+    intrinsics: DepthIntrinsics | None = None
+    config: FitConfig = field(default_factory=FitConfig)
+
+    def __post_init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.lengths = np.full(JOINT_COUNT, np.nan)          # bone to the parent, per child
+        self._samples: list[list[float]] = [[] for _ in range(JOINT_COUNT)]
+        self.previous: np.ndarray | None = None
+        self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
+        self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
+
+    def lose(self) -> None:
+        """The person is gone for this frame: no prior from the previous one (lengths stay)."""
+        self.previous = None
+        self.previous_states[:] = TrackingState.NOT_TRACKED
+
+    def _consistent_sides(self, pos: np.ndarray, conf: np.ndarray) -> None:
+        """When a left and a right proposal land on the same spot (the forest gave both
+        sides' labels to one limb) only one is kept, in place: the side that was nearer in
+        the previous frame, or with no previous frame the stronger."""
+        c = self.config
+        left, right = _PAIRS[:, 0], _PAIRS[:, 1]
+        both = np.isfinite(pos[left]).all(1) & np.isfinite(pos[right]).all(1)
+        close = both & (np.linalg.norm(pos[left] - pos[right], axis=1) < c.same_spot_m)
+        lose_left = conf[left] < conf[right]
+        prev = self.previous
+        if prev is not None:
+            # the side that was there in the previous frame keeps the spot
+            dl = np.linalg.norm(pos[left] - prev[left], axis=1)
+            dr = np.linalg.norm(pos[right] - prev[right], axis=1)
+            known = np.isfinite(dl) & np.isfinite(dr)
+            lose_left = np.where(known, dl > dr, lose_left)
+        conf[np.where(lose_left, left, right)[close]] = 0.0
+
+    def _in_view(self, pos: np.ndarray) -> np.ndarray:
+        lo, hi = self.config.range_m
+        ok = np.isfinite(pos).all(axis=1) & (pos[:, 2] >= lo) & (pos[:, 2] <= hi)
+        if self.intrinsics is not None:
+            i = self.intrinsics
+            z = np.where(ok, pos[:, 2], 1.0)
+            u = i.cx - i.fx * pos[:, 0] / z
+            v = i.cy - i.fy * pos[:, 1] / z
+            ok &= (u >= -0.5) & (u <= i.width - 0.5) & (v >= -0.5) & (v <= i.height - 0.5)
+        return ok
+
+    def _learn(self, pos: np.ndarray, states: np.ndarray) -> None:
+        c = self.config
+        for j in range(1, JOINT_COUNT):
+            p = PARENTS[j]
+            if states[j] != TrackingState.TRACKED or states[p] != TrackingState.TRACKED:
+                continue
+            d = float(np.linalg.norm(pos[j] - pos[p]))
+            s = self._samples[j]
+            if len(s) < c.learn_frames:
+                s.append(d)
+                self.lengths[j] = float(np.median(s))
+            elif abs(d - self.lengths[j]) <= 0.25 * self.lengths[j]:
+                self.lengths[j] += c.follow * (d - self.lengths[j])
+
+    def update(self, proposals: np.ndarray, confidence: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
+        states (20,) uint8."""
+        c = self.config
+        prop = np.array(proposals, dtype=np.float64)
+        conf = np.array(confidence, dtype=np.float64)
+        conf[~np.isfinite(prop).all(axis=1)] = 0.0
+        self._consistent_sides(prop, conf)
+        prev = self.previous
+        pos = np.full((JOINT_COUNT, 3), np.nan)
+        states = np.zeros(JOINT_COUNT, np.uint8)
+        have = np.isfinite(prop).all(axis=1) & (conf > 0)
+        good = have & (conf >= c.min_confidence_m2)
+        jumped_from_tracked = np.zeros(JOINT_COUNT, bool)
+        if prev is not None:
+            was = self.previous_states == TrackingState.TRACKED
+            step = np.linalg.norm(prop - prev, axis=1)
+            jumped_from_tracked = (step > c.max_step_m) & was
+            good &= ~((step > c.track_step_m) & was)
+        # a prior from the previous frame, while it is fresh (the joint was seen recently)
+        prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
+            (self.previous_states > 0) & (self.stale < c.max_stale)
+        learned = np.array([len(s) >= c.learn_frames for s in self._samples])
+        lo, hi = c.length_ratio
+        for j in range(JOINT_COUNT):
+            p = PARENTS[j]
+            if p < 0:                                      # the root
+                if good[j]:
+                    pos[j], states[j] = prop[j], TrackingState.TRACKED
+                elif have[j]:
+                    pos[j], states[j] = prop[j], TrackingState.INFERRED
+                elif prior[j]:
+                    pos[j], states[j] = prev[j], TrackingState.INFERRED
+                continue
+            if states[p] == TrackingState.NOT_TRACKED:
+                if have[j]:
+                    pos[j], states[j] = prop[j], TrackingState.INFERRED
+                continue
+            length = self.lengths[j]
+            if good[j]:
+                d = np.linalg.norm(prop[j] - pos[p])
+                if not learned[j] or lo * length - c.length_slack_m <= d <= \
+                        hi * length + c.length_slack_m:
+                    pos[j], states[j] = prop[j], TrackingState.TRACKED
+                    continue
+            # inferred: an unconfirmed proposal that did not jump; else the previous offset
+            # to the parent while it is fresh; else any proposal
+            if have[j] and not jumped_from_tracked[j]:
+                pos[j] = prop[j]
+            elif prior[j] and prior[p]:
+                offset = prev[j] - prev[p]
+                n = np.linalg.norm(offset)
+                if learned[j] and n > 1e-6:
+                    offset = offset * (length / n)
+                pos[j] = pos[p] + offset
+            elif have[j]:
+                pos[j] = prop[j]
+            else:
+                continue
+            states[j] = TrackingState.INFERRED
+        states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
+        pos[states == TrackingState.NOT_TRACKED] = np.nan
+        self._learn(pos, states)
+        self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
+        self.previous = pos.copy()
+        self.previous_states = states.copy()
+        return pos, states

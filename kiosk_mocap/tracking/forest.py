@@ -1,0 +1,146 @@
+"""A randomized decision forest over depth-comparison features, evaluated in numpy.
+
+The model is plain arrays (no scikit-learn at run time): all trees' nodes in one table,
+`feature[n]` (an index into the offset pool, -1 at a leaf), `threshold[n]`, `left[n]`,
+`right[n]`, `leaf[n]` (a row of `leaf_probs` at a leaf), and one root per tree. A pixel goes
+left when its feature is <= the threshold, as scikit-learn's trees do.
+
+`Forest.predict` walks every pixel down every tree at once, one level per step, and at each
+step evaluates for each pixel only the one feature of the node it is at: a pixel never sees
+the features off its path, and no (pixels x pool) matrix is ever made.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .features import depth_features
+
+FORMAT = "kiosk-mocap tracker model 1"
+
+
+@dataclass
+class Forest:
+    pool: np.ndarray            # (F, 4) float32 offsets (u_x, u_y, v_x, v_y)
+    feature: np.ndarray         # (nodes,) int32, -1 at leaves
+    threshold: np.ndarray       # (nodes,) float64
+    left: np.ndarray            # (nodes,) int32
+    right: np.ndarray           # (nodes,) int32
+    leaf: np.ndarray            # (nodes,) int32 row of leaf_probs, -1 at split nodes
+    leaf_probs: np.ndarray      # (leaves, classes) float32, each row sums to 1
+    roots: np.ndarray           # (trees,) int32
+    depth: int                  # the deepest path (levels to walk)
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def classes(self) -> int:
+        return self.leaf_probs.shape[1]
+
+    @property
+    def trees(self) -> int:
+        return len(self.roots)
+
+    def leaves(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+               focal: float) -> np.ndarray:
+        """(trees, N) the leaf node each pixel reaches in each tree, evaluating only the
+        features on its path."""
+        rows = np.asarray(rows, dtype=np.int64)
+        cols = np.asarray(cols, dtype=np.int64)
+        n = len(rows)
+        node = np.repeat(self.roots.astype(np.int64), n)       # (trees * n,)
+        r = np.tile(rows, self.trees)
+        c = np.tile(cols, self.trees)
+        active = np.flatnonzero(self.feature[node] >= 0)
+        while active.size:
+            nd = node[active]
+            feat = self.feature[nd]
+            f = depth_features(depth_m, r[active], c[active], self.pool[feat], focal)
+            go_left = f <= self.threshold[nd]
+            nxt = np.where(go_left, self.left[nd], self.right[nd])
+            node[active] = nxt
+            active = active[self.feature[nxt] >= 0]
+        return node.reshape(self.trees, n)
+
+    def predict(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                focal: float) -> np.ndarray:
+        """(N, classes) float32 class probabilities: the mean of the trees' leaf
+        distributions."""
+        leaves = self.leaves(depth_m, rows, cols, focal)
+        probs = self.leaf_probs[self.leaf[leaves]]              # (trees, N, classes)
+        return probs.mean(axis=0, dtype=np.float32)
+
+    # --- storage ---------------------------------------------------------------------------
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"pool": self.pool, "feature": self.feature, "threshold": self.threshold,
+                "left": self.left, "right": self.right, "leaf": self.leaf,
+                "leaf_probs": self.leaf_probs, "roots": self.roots}
+
+
+def forest_from_arrays(arrays: dict, meta: dict) -> Forest:
+    f = Forest(pool=np.asarray(arrays["pool"], np.float32),
+               feature=np.asarray(arrays["feature"], np.int32),
+               threshold=np.asarray(arrays["threshold"], np.float64),
+               left=np.asarray(arrays["left"], np.int32),
+               right=np.asarray(arrays["right"], np.int32),
+               leaf=np.asarray(arrays["leaf"], np.int32),
+               leaf_probs=np.asarray(arrays["leaf_probs"], np.float32),
+               roots=np.asarray(arrays["roots"], np.int32),
+               depth=int(meta.get("depth", 0)), meta=meta)
+    _check(f)
+    return f
+
+
+def _check(f: Forest) -> None:
+    n = len(f.feature)
+    if not (len(f.threshold) == len(f.left) == len(f.right) == len(f.leaf) == n) or n == 0:
+        raise ValueError("node arrays of different lengths")
+    split = f.feature >= 0
+    if np.any(f.feature[split] >= len(f.pool)):
+        raise ValueError("a node uses a feature outside the pool")
+    for a in (f.left, f.right):
+        if np.any((a[split] < 0) | (a[split] >= n)):
+            raise ValueError("a node points outside the tree")
+    if np.any((f.leaf[~split] < 0) | (f.leaf[~split] >= len(f.leaf_probs))):
+        raise ValueError("a leaf has no distribution")
+    if np.any((f.roots < 0) | (f.roots >= n)):
+        raise ValueError("a root outside the tree")
+
+
+def forest_from_sklearn(estimators, classes: np.ndarray, n_classes: int, pool: np.ndarray,
+                        meta: dict | None = None) -> Forest:
+    """Convert fitted sklearn DecisionTreeClassifiers (classes: the labels of their columns)
+    into a Forest with `n_classes` columns (label k in column k)."""
+    feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
+    base = 0
+    leaves = 0
+    depth = 0
+    for est in estimators:
+        t = est.tree_
+        is_leaf = t.children_left < 0
+        feature.append(np.where(is_leaf, -1, t.feature).astype(np.int32))
+        threshold.append(np.where(is_leaf, 0.0, t.threshold))
+        left.append(np.where(is_leaf, -1, t.children_left + base).astype(np.int32))
+        right.append(np.where(is_leaf, -1, t.children_right + base).astype(np.int32))
+        idx = np.full(t.node_count, -1, np.int32)
+        k = np.flatnonzero(is_leaf)
+        idx[k] = leaves + np.arange(len(k))
+        leaf.append(idx)
+        v = t.value[k, 0, :].astype(np.float64)
+        v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-12)
+        full = np.zeros((len(k), n_classes), np.float32)
+        full[:, np.asarray(classes, dtype=np.int64)] = v
+        probs.append(full)
+        roots.append(base)
+        base += t.node_count
+        leaves += len(k)
+        depth = max(depth, int(t.max_depth))
+    meta = dict(meta or {})
+    meta["depth"] = depth
+    return forest_from_arrays({"pool": pool, "feature": np.concatenate(feature),
+                               "threshold": np.concatenate(threshold),
+                               "left": np.concatenate(left), "right": np.concatenate(right),
+                               "leaf": np.concatenate(leaf), "leaf_probs": np.concatenate(probs),
+                               "roots": np.array(roots, np.int32)}, meta)

@@ -1,0 +1,74 @@
+"""The tracker's model file: the forest plus what the proposals learned (depth push-in per
+joint, kernel bandwidths), one .npz (numpy only: no pickle, no scikit-learn to load it).
+
+The shipped model is `kiosk_mocap/data/tracker-model.npz`; docs/tracking.md says how it
+was trained.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..skeleton import JOINT_COUNT
+from .forest import FORMAT, Forest, forest_from_arrays
+from .proposals import DEFAULT_BANDWIDTH, no_blend
+
+SHIPPED = Path(__file__).resolve().parent.parent / "data" / "tracker-model.npz"
+
+
+@dataclass
+class TrackerModel:
+    forest: Forest
+    push_m: np.ndarray                       # (20,) depth push-in per joint
+    bandwidth: np.ndarray = field(default_factory=lambda: DEFAULT_BANDWIDTH.copy())
+    blend: np.ndarray = field(default_factory=no_blend)   # (20,) see proposals.BOUNDARY
+    meta: dict = field(default_factory=dict)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write atomically (a temporary file beside it, then renamed)."""
+        path = Path(path)
+        arrays = self.forest.arrays()
+        arrays["leaf_probs"] = arrays["leaf_probs"].astype(np.float16)
+        meta = dict(self.forest.meta, **self.meta)
+        meta.update(format=FORMAT, depth=self.forest.depth)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, push_m=self.push_m.astype(np.float64),
+                            bandwidth=self.bandwidth.astype(np.float64),
+                            blend=np.asarray(self.blend, np.float64),
+                            meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+        tmp = path.with_name("." + path.name + ".part")
+        tmp.write_bytes(buf.getvalue())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None) -> "TrackerModel":
+        path = SHIPPED if path is None else Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise InputError("no such model file", path) from None
+        except (OSError, ValueError) as exc:
+            raise InputError(f"is not a tracker model ({exc})", path) from None
+        try:
+            meta = json.loads(str(arrays.pop("meta")))
+            if meta.get("format") != FORMAT:
+                raise ValueError(f"format {meta.get('format')!r}")
+            push = np.asarray(arrays.pop("push_m"), np.float64)
+            bandwidth = np.asarray(arrays.pop("bandwidth"), np.float64)
+            blend = np.asarray(arrays.pop("blend"), np.float64) if "blend" in arrays \
+                else no_blend()
+            if push.shape != (JOINT_COUNT,) or bandwidth.shape != (JOINT_COUNT,) or \
+                    blend.shape != (JOINT_COUNT,):
+                raise ValueError("per-joint arrays of the wrong size")
+            forest = forest_from_arrays(arrays, meta)
+        except (KeyError, ValueError, json.JSONDecodeError) as exc:
+            raise InputError(f"is not a kiosk-mocap tracker model ({exc})", path) from None
+        return cls(forest, push, bandwidth, blend, meta)

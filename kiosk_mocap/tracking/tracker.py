@@ -1,0 +1,119 @@
+"""The skeleton tracker: depth frame -> 20 joints with tracking states, raw and smoothed.
+
+Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
+chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
+path-only); `proposals.propose` turns the part probabilities into joint proposals; the
+`SkeletonFit` assembles the skeleton with its tracking states; the SDK's joint filter
+smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
+SDK tracked skeletons on 320x240 depth.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..sensor.depth import DepthIntrinsics
+from ..skeleton import JOINT_COUNT, TrackingState
+from .features import person_depth, pixel_points
+from .fit import SkeletonFit
+from .model import TrackerModel
+from .proposals import propose
+from .segmentation import Segmenter
+from .smoothing import PRESETS, JointFilter, SmoothParameters
+
+
+@dataclass
+class TrackedFrame:
+    positions: np.ndarray        # (20, 3) raw fit, camera space; nan where NotTracked
+    states: np.ndarray           # (20,) uint8 TrackingState
+    smoothed: np.ndarray         # (20, 3) after the joint filter (== positions without one)
+    players: np.ndarray          # (H, W) the player image at the tracking resolution
+    tracked: int                 # the tracked player's index, 0 = none
+    pixels: int                  # person pixels classified
+    proposals: np.ndarray | None = None   # (20, 3) the joint proposals the fit started from
+    confidence: np.ndarray | None = None  # (20,) their supporting surface, m^2
+
+
+def half_intrinsics(i: DepthIntrinsics) -> DepthIntrinsics:
+    """Intrinsics of the image made of every other pixel of every other row."""
+    return DepthIntrinsics(fx=i.fx / 2, fy=i.fy / 2, cx=i.cx / 2, cy=i.cy / 2,
+                           width=i.width // 2, height=i.height // 2)
+
+
+def smoothing_parameters(name: str | SmoothParameters | None) -> SmoothParameters | None:
+    if name is None or isinstance(name, SmoothParameters):
+        return name
+    if name == "none":
+        return None
+    if name not in PRESETS:
+        raise InputError(f"no smoothing preset {name!r}; choose none or one of "
+                         + ", ".join(PRESETS))
+    return PRESETS[name]
+
+
+class Tracker:
+    def __init__(self, intrinsics: DepthIntrinsics, model: TrackerModel | None = None,
+                 smoothing: str | SmoothParameters | None = "default", max_points: int = 1200,
+                 segmenter: Segmenter | None = None):
+        self.input_intrinsics = intrinsics
+        self.halve = intrinsics.width >= 640
+        self.intrinsics = half_intrinsics(intrinsics) if self.halve else intrinsics
+        self.model = model if model is not None else TrackerModel.load()
+        self.segmenter = segmenter or Segmenter(self.intrinsics)
+        self.fit = SkeletonFit(self.intrinsics)
+        params = smoothing_parameters(smoothing)
+        self.filter = JointFilter(params) if params is not None else None
+        self.max_points = max_points
+        self._person = 0
+
+    def classify(self, depth_mm: np.ndarray, mask: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, int]:
+        """Part probabilities of a subsample of the mask's pixels: (points (N, 3), probs
+        (N, classes), grid step)."""
+        count = int(mask.sum())
+        step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
+        sub = np.zeros_like(mask)
+        sub[::step, ::step] = mask[::step, ::step]
+        rows, cols = np.nonzero(sub)
+        depth_m = person_depth(depth_mm, mask)
+        probs = self.model.forest.predict(depth_m, rows, cols, self.intrinsics.fx)
+        return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
+
+    def update(self, depth_mm: np.ndarray) -> TrackedFrame:
+        d = np.asarray(depth_mm)
+        expect = (self.input_intrinsics.height, self.input_intrinsics.width)
+        if d.shape != expect:
+            raise InputError(f"a depth frame of {d.shape[1]}x{d.shape[0]}, expected "
+                             f"{expect[1]}x{expect[0]}")
+        if self.halve:
+            d = d[::2, ::2]
+        d = np.ascontiguousarray(d, dtype=np.uint16)
+        seg = self.segmenter.update(d)
+        nan = np.full((JOINT_COUNT, 3), np.nan)
+        none = np.zeros(JOINT_COUNT, np.uint8)
+        if seg.tracked != self._person:
+            self.fit.reset()                      # someone else: new bone lengths
+            if self.filter is not None:
+                self.filter.reset()
+            self._person = seg.tracked
+        mask = seg.mask() & (d > 0)
+        if seg.tracked == 0 or mask.sum() < 30:
+            self.fit.lose()
+            if self.filter is not None:
+                self.filter.update(np.zeros((JOINT_COUNT, 3)), none)
+            return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
+        points, probs, step = self.classify(d, mask)
+        m = self.model
+        props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
+        positions, states = self.fit.update(props.positions, props.confidence)
+        if self.filter is not None:
+            smoothed = self.filter.update(np.nan_to_num(positions), states)
+            smoothed[states == TrackingState.NOT_TRACKED] = np.nan
+        else:
+            smoothed = positions.copy()
+        return TrackedFrame(positions, states, smoothed, seg.players, seg.tracked, len(points),
+                            props.positions, props.confidence)

@@ -1,0 +1,216 @@
+"""Training the body-part forest on synthetic depth (Shotton et al. 2011, section 3).
+
+Training frames come from the synthetic performer (`body.stage`): motion capture performed by
+a random body (height, girth, limb thickness), placed at a random distance, sideways position
+and heading, seen by a sensor at a random height and tilt, with Kinect noise on most frames.
+Each frame gives the depth and the true body part of every pixel; `pixels_per_frame` of the
+performer's pixels are drawn uniformly, and every feature of a random offset pool is computed
+on them. scikit-learn grows the trees (bootstrap samples, a random subset of the pool tried at
+every node, as a randomized forest does); they are converted to the numpy `Forest`, which is
+all the tracker needs at run time.
+
+The depth push-in of each joint is learned on the same frames: the mean-shift mode of the
+joint's true parts (as `proposals.propose` finds it) against the true joint depth, median over
+frames; so is the share along the line between their two parts' modes at which the
+boundary joints (the hips) lie.
+
+scikit-learn is imported here only, inside `train`, and is needed for training only.
+Everything is drawn from one seed, so a model is reproduced by training again with the same
+motions, options and seed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from ..body.motion import Motion
+from ..body.parts import PART_COUNT
+from ..body.stage import StageOptions, build_sequence
+from ..errors import InputError
+from ..skeleton import JOINT_COUNT
+from ..sensor.depth import DepthIntrinsics
+from .features import feature_matrix, person_depth, pixel_points, random_pool
+from .forest import forest_from_sklearn
+from .model import TrackerModel
+from .proposals import BOUNDARY, DEFAULT_BANDWIDTH, no_blend, propose
+
+
+@dataclass
+class TrainOptions:
+    frames: int = 1200
+    pixels_per_frame: int = 300
+    pool: int = 600                 # random offset pairs to choose from
+    tried: int = 40                 # of them tried at each node
+    trees: int = 3
+    depth: int = 20
+    min_samples_leaf: int = 5
+    frames_per_scene: int = 30
+    width: int = 320
+    seed: int = 0
+    distance: tuple[float, float] = (1.3, 4.0)
+    heading_deg: float = 80.0       # headings drawn from +-heading_deg
+    noise_share: float = 0.85
+
+
+@dataclass
+class TrainingFrame:
+    depth_mm: np.ndarray            # (H, W) uint16
+    mask: np.ndarray                # (H, W) bool: the performer's pixels with a reading
+    part: np.ndarray                # (H, W) uint8 labels
+    joints: np.ndarray              # (20, 3) camera space
+    intrinsics: DepthIntrinsics
+
+    @property
+    def focal(self) -> float:
+        return self.intrinsics.fx
+
+
+def scene_options(rng: np.random.Generator, options: TrainOptions) -> StageOptions:
+    distance = float(rng.uniform(*options.distance))
+    height = float(rng.uniform(0.5, 1.5))
+    aim = math.degrees(math.atan2(0.9 - height, distance))     # towards the middle of a body
+    return StageOptions(
+        distance=distance, yaw_deg=float(rng.uniform(-options.heading_deg, options.heading_deg)),
+        x=float(rng.uniform(-0.25, 0.25) * distance), sensor_height=height,
+        tilt_deg=float(np.clip(aim + rng.uniform(-6, 6), -25, 25)),
+        body=int(rng.integers(0, 2 ** 31 - 1)), people=1, boxes=0, wall="auto",
+        noise=bool(rng.uniform() < options.noise_share), seed=int(rng.integers(0, 2 ** 31 - 1)),
+        width=options.width)
+
+
+def load_motions(paths: Sequence[str | os.PathLike]) -> list[Motion]:
+    if not paths:
+        raise InputError("no motions to train on", hint="give --motions FILES...")
+    return [Motion.load(p) for p in paths]
+
+
+def training_frames(motions: Sequence[Motion], options: TrainOptions,
+                    rng: np.random.Generator, min_pixels: int = 150) -> Iterator[TrainingFrame]:
+    """Frames of random scenes, forever (the caller stops); frames showing fewer than
+    `min_pixels` of the performer are skipped."""
+    while True:
+        motion = motions[int(rng.integers(len(motions)))]
+        seq = build_sequence(motion, scene_options(rng, options))
+        intrinsics = seq.camera.intrinsics
+        picks = np.sort(rng.choice(len(motion), size=min(options.frames_per_scene, len(motion)),
+                                   replace=False))
+        for k in picks:
+            f = seq.frame(int(k))
+            mask = (f.person == 1) & (f.mm > 0) & (f.part > 0)
+            if mask.sum() < min_pixels:
+                continue
+            yield TrainingFrame(f.mm, mask, f.part, f.joints[0], intrinsics)
+
+
+def _one_hot(labels: np.ndarray, classes: int) -> np.ndarray:
+    out = np.zeros((len(labels), classes), np.float32)
+    out[np.arange(len(labels)), labels] = 1.0
+    return out
+
+
+def true_modes(frame: TrainingFrame, bandwidth: np.ndarray, step: int = 2):
+    """Mean-shift modes of the true parts (as `proposals.propose` finds them): (pooled
+    modes (20, 3), boundary part modes (B, 2, 3)), nan where the parts are hardly seen."""
+    rows, cols = np.nonzero(frame.mask[::step, ::step])
+    rows, cols = rows * step, cols * step
+    pts = pixel_points(frame.depth_mm, rows, cols, frame.intrinsics)
+    props = propose(pts, _one_hot(frame.part[rows, cols], PART_COUNT + 1), frame.focal, step,
+                    np.zeros(JOINT_COUNT), bandwidth)
+    modes = props.surface.copy()
+    modes[props.confidence < 0.002] = np.nan
+    return modes, props.boundary_ends
+
+
+def learn_offsets(truth: np.ndarray, modes: np.ndarray, ends: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """From frames of truth (F, 20, 3), pooled modes (F, 20, 3) and boundary-part modes
+    (F, B, 2, 3): the blend share of each boundary joint (median over frames of the
+    projection of the truth on the line between its parts' modes) and the depth push-in of
+    every joint (median of true depth minus proposed depth)."""
+    blend = no_blend()
+    surface = modes.copy()
+    for b, j in enumerate(BOUNDARY):
+        a, c = ends[:, b, 0], ends[:, b, 1]
+        d = c - a
+        share = ((truth[:, j] - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-9)
+        ok = np.isfinite(share) & np.isfinite(modes[:, j]).all(-1)
+        if ok.sum() < 5:
+            continue
+        alpha = float(np.median(share[ok]))
+        line = a + alpha * d
+        # keep the line only if it is nearer the truth than the pooled mode (after each
+        # one's own depth push)
+        def err(p):
+            off = np.median(truth[ok, j, 2] - p[ok, 2])
+            q = p[ok] + [0.0, 0.0, off]
+            return float(np.median(np.linalg.norm(q - truth[ok, j], axis=1)))
+        if err(line) < err(modes[:, j]):
+            blend[j] = alpha
+            surface[:, j] = np.where(np.isfinite(line).all(-1, keepdims=True), line,
+                                     surface[:, j])
+    diff = truth[..., 2] - surface[..., 2]
+    push = np.array([np.median(col[np.isfinite(col)]) if np.isfinite(col).sum() else 0.0
+                     for col in diff.T])
+    return blend, push
+
+
+def sample_pixels(frame: TrainingFrame, count: int, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    rows, cols = np.nonzero(frame.mask)
+    pick = rng.choice(len(rows), size=min(count, len(rows)), replace=False)
+    return rows[pick], cols[pick]
+
+
+def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
+          progress: Callable[[str], None] | None = None) -> TrackerModel:
+    try:
+        from sklearn.ensemble import RandomForestClassifier
+    except ImportError:
+        raise InputError("training needs scikit-learn, which is not installed",
+                         hint="pip install scikit-learn (needed for training only)") from None
+    say = progress or (lambda text: None)
+    started = time.perf_counter()
+    motions = load_motions(motion_paths)
+    rng = np.random.default_rng(options.seed)
+    pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
+    xs, ys, truths, modes, ends = [], [], [], [], []
+    frames = training_frames(motions, options, rng)
+    for i in range(options.frames):
+        fr = next(frames)
+        rows, cols = sample_pixels(fr, options.pixels_per_frame, rng)
+        depth_m = person_depth(fr.depth_mm, fr.mask)
+        xs.append(feature_matrix(depth_m, rows, cols, pool, fr.focal))
+        ys.append(fr.part[rows, cols])
+        m, e = true_modes(fr, DEFAULT_BANDWIDTH)
+        truths.append(fr.joints)
+        modes.append(m)
+        ends.append(e)
+        if (i + 1) % 100 == 0:
+            say(f"{i + 1}/{options.frames} frames rendered ({time.perf_counter() - started:.0f} s)")
+    x = np.concatenate(xs)
+    y = np.concatenate(ys).astype(np.int64)
+    render_s = time.perf_counter() - started
+    say(f"training {options.trees} trees on {len(y)} pixels x {options.pool} features")
+    rf = RandomForestClassifier(n_estimators=options.trees, max_depth=options.depth,
+                                max_features=options.tried,
+                                min_samples_leaf=options.min_samples_leaf, bootstrap=True,
+                                random_state=options.seed, n_jobs=1)
+    rf.fit(x, y)
+    blend, push = learn_offsets(np.array(truths), np.array(modes), np.array(ends))
+    took = time.perf_counter() - started
+    meta = {
+        "trained_on": [os.path.basename(os.fspath(p)) for p in motion_paths],
+        "options": {k: (list(v) if isinstance(v, tuple) else v)
+                    for k, v in asdict(options).items()},
+        "pixels": int(len(y)), "render_s": round(render_s, 1),
+        "train_s": round(took, 1),
+    }
+    forest = forest_from_sklearn(rf.estimators_, rf.classes_, PART_COUNT + 1, pool, meta)
+    say(f"done in {took:.0f} s: {len(forest.feature)} nodes")
+    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, meta)

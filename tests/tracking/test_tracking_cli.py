@@ -1,0 +1,111 @@
+"""train-tracker, track and eval-tracker on real motion capture, and their bad inputs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kiosk_mocap.cli import main
+from kiosk_mocap.formats.kinect_xml import read_take
+from kiosk_mocap.tracking.model import SHIPPED, TrackerModel
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+TRAIN = DATA / "cmu" / "cmu_01_02.bvh"
+WALK = DATA / "cmu" / "cmu_08_02.bvh"
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec") / "walk"
+    assert main(["render", str(WALK), "-o", str(out), "--frames", "45", "--distance", "2.0",
+                 "--seed", "4", "--body", "7"]) == 0
+    return out
+
+
+def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
+    pytest.importorskip("sklearn")
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    args = ["train-tracker", "--motions", str(TRAIN), "--frames", "24", "--pixels", "60",
+            "--trees", "2", "--depth", "8", "--pool", "40", "--tried", "10", "--seed", "5",
+            "--quiet"]
+    assert main(args + ["-o", str(a)]) == 0
+    assert main(args + ["-o", str(b)]) == 0
+    ma, mb = TrackerModel.load(a), TrackerModel.load(b)
+    for k, v in ma.forest.arrays().items():
+        np.testing.assert_array_equal(v, mb.forest.arrays()[k])
+    np.testing.assert_array_equal(ma.push_m, mb.push_m)
+    assert ma.forest.trees == 2 and ma.forest.depth <= 8
+    assert ma.meta["trained_on"] == ["cmu_01_02.bvh"]
+    assert np.isfinite(ma.push_m).all() and (np.abs(ma.push_m) < 0.2).all()
+    # the run-time tracker loads and runs a model without importing scikit-learn
+    code = ("import sys, numpy as np\n"
+            "from kiosk_mocap.tracking.model import TrackerModel\n"
+            "from kiosk_mocap.tracking.tracker import Tracker\n"
+            "from kiosk_mocap.body.camera import kinect_intrinsics\n"
+            "import kiosk_mocap.commands.track\n"
+            f"t = Tracker(kinect_intrinsics(320), TrackerModel.load({str(a)!r}))\n"
+            "for _ in range(3): t.update(np.full((240, 320), 3000, np.uint16))\n"
+            "assert 'sklearn' not in sys.modules, 'sklearn imported'\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_shipped_model_is_small_and_loads():
+    assert SHIPPED.is_file() and SHIPPED.stat().st_size < 30e6
+    m = TrackerModel.load()
+    assert m.forest.trees >= 3 and m.forest.classes == 32
+    assert all(name.startswith("cmu_01_") for name in m.meta["trained_on"])
+
+
+def test_track_writes_a_take(recording, tmp_path):
+    out, raw = tmp_path / "take.xml", tmp_path / "raw.xml"
+    assert main(["track", str(recording), "-o", str(out), "--raw-output", str(raw)]) == 0
+    take, raw_take = read_take(out), read_take(raw)
+    truth = read_take(recording / "truth.xml")
+    assert len(take) == len(truth) == len(raw_take) == 45
+    np.testing.assert_array_equal(take.states, raw_take.states)
+    tracked = take.states == 2
+    assert tracked.any(axis=1)[20:].all()          # a skeleton once the background is known
+    err = np.linalg.norm(raw_take.positions - truth.positions, axis=2)
+    # plausible: joints reported Tracked are mostly near the truth
+    assert np.median(err[tracked]) < 0.15
+    assert take.meta["tracker"]["smoothing"] == "default"
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--smoothing", "wobbly"], "preset"),
+    (["--model", "MISSING"], "model"),
+])
+def test_track_bad_options_exit_2_and_write_nothing(recording, tmp_path, capsys, extra, message):
+    out = tmp_path / "take.xml"
+    extra = [str(tmp_path / "nope.npz") if e == "MISSING" else e for e in extra]
+    assert main(["track", str(recording), "-o", str(out)] + extra) == 2
+    assert not out.exists() and not any(tmp_path.iterdir())
+    assert message in capsys.readouterr().err
+
+
+def test_track_not_a_recording(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    out = tmp_path / "t.xml"
+    assert main(["track", str(tmp_path / "empty"), "-o", str(out)]) == 2
+    assert main(["track", str(tmp_path / "missing"), "-o", str(out)]) == 2
+    assert not out.exists()
+
+
+def test_eval_tracker_json(capsys):
+    assert main(["eval-tracker", str(WALK), "--distances", "2.5", "--yaws", "0",
+                 "--bodies", "3", "--frames", "40", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["frames"] > 0 and 0.0 <= r["all_within_10cm"] <= 1.0
+    assert set(r["joints"]) >= {"Head", "FootRight"}
+    assert r["median_track_ms"] > 0 and r["median_segment_ms"] > 0
+    assert r["joints"]["Head"]["within_10cm"] is not None
+
+
+def test_eval_tracker_bad_input(tmp_path, capsys):
+    bad = tmp_path / "x.bvh"
+    bad.write_text("not a bvh")
+    assert main(["eval-tracker", str(bad)]) == 2
+    assert main(["eval-tracker", str(WALK), "--score-range", "3,1"]) == 2

@@ -1,0 +1,137 @@
+"""Depth-comparison features and the numpy forest, against hand values and scikit-learn."""
+
+import numpy as np
+import pytest
+
+from kiosk_mocap.errors import InputError
+from kiosk_mocap.tracking import forest as forest_mod
+from kiosk_mocap.tracking.features import (BACKGROUND_M, depth_features, feature_matrix,
+                                           person_depth, random_pool)
+from kiosk_mocap.tracking.forest import forest_from_sklearn
+from kiosk_mocap.tracking.model import TrackerModel
+
+
+def _scene(z=2.0):
+    """A 60x80 image: a wall at z, a 20x20 block 0.3 m nearer at rows 20..39, cols 30..49."""
+    d = np.full((60, 80), int(z * 1000), np.uint16)
+    d[20:40, 30:50] = int((z - 0.3) * 1000)
+    d[0, 0] = 0                                    # no reading
+    return d
+
+
+def test_feature_hand_values_and_depth_scaling():
+    depth_mm = _scene(2.0)
+    mask = np.ones_like(depth_mm, bool)
+    dm = person_depth(depth_mm, mask)
+    assert dm[0, 0] == BACKGROUND_M and dm[5, 5] == pytest.approx(2.0)
+    focal = 100.0
+    # pixel (30, 40) on the block, d = 1.7: u = (0.17, 0) lands 0.17*100/1.7 = 10 px right
+    # (col 50, the wall at 2.0); v = (0, -0.17) lands 10 px up (row 20, still the block)
+    off = np.array([[0.17, 0.0, 0.0, -0.17]], np.float32)
+    f = depth_features(dm, np.array([30]), np.array([40]), off, focal)
+    assert f[0] == pytest.approx(2.0 - 1.7, abs=1e-6)
+    # the same body twice as far (and half the size in pixels) gives the same feature:
+    far = np.full((60, 80), 4000, np.uint16)
+    far[25:35, 35:45] = 3700                      # the block, but at twice the distance
+    dmf = person_depth(far, np.ones_like(far, bool))
+    off2 = np.array([[0.37, 0.0, 0.0, 0.0]], np.float32)     # 0.37*100/3.7 = 10 px
+    g = depth_features(dmf, np.array([30]), np.array([40]), off2, focal)
+    h = depth_features(dm, np.array([30]), np.array([40]),
+                       np.array([[0.34, 0.0, 0.0, 0.0]], np.float32), focal)  # 20 px at 1.7
+    assert g[0] == pytest.approx(h[0]) == pytest.approx(0.3, abs=1e-6)
+
+
+def test_probes_off_the_person_or_image_read_background():
+    depth_mm = _scene(2.0)
+    mask = np.zeros_like(depth_mm, bool)
+    mask[20:40, 30:50] = True                      # only the block is the person
+    dm = person_depth(depth_mm, mask)
+    off = np.array([[0.17, 0.0, 0.0, 0.0], [0.0, 0.0, 100.0, 0.0]], np.float32)
+    f = depth_features(dm, np.array([30, 30]), np.array([40, 40]), off, 100.0)
+    assert f[0] == pytest.approx(BACKGROUND_M - 1.7)         # col 50: not the person
+    assert f[1] == pytest.approx(1.7 - BACKGROUND_M)         # far outside the image
+
+
+def test_feature_matrix_equals_one_feature_at_a_time():
+    rng = np.random.default_rng(1)
+    depth_mm = (rng.uniform(1500, 2500, (40, 50))).astype(np.uint16)
+    mask = rng.uniform(size=depth_mm.shape) < 0.8
+    dm = person_depth(depth_mm, mask)
+    rows, cols = np.nonzero(mask)
+    pool = random_pool(30, rng)
+    x = feature_matrix(dm, rows, cols, pool, 120.0)
+    for k in range(len(pool)):
+        one = depth_features(dm, rows, cols, np.broadcast_to(pool[k], (len(rows), 4)), 120.0)
+        np.testing.assert_array_equal(x[:, k], one)
+
+
+def _fitted(rng, trees=3, depth=12):
+    sklearn = pytest.importorskip("sklearn.ensemble")
+    depth_mm = (rng.uniform(1500, 2600, (60, 80))).astype(np.uint16)
+    depth_mm[:, :40] -= 400                         # some structure to learn
+    mask = rng.uniform(size=depth_mm.shape) < 0.9
+    dm = person_depth(depth_mm, mask)
+    rows, cols = np.nonzero(mask)
+    labels = (cols // 10 + 1).astype(np.int64)     # labels 1..8, never 0 or 9..31
+    pool = random_pool(50, rng, reach=0.4)
+    x = feature_matrix(dm, rows, cols, pool, 100.0)
+    rf = sklearn.RandomForestClassifier(n_estimators=trees, max_depth=depth, max_features=10,
+                                        random_state=0).fit(x, labels)
+    return rf, dm, rows, cols, x, pool
+
+
+def test_path_only_inference_equals_sklearn():
+    rng = np.random.default_rng(2)
+    rf, dm, rows, cols, x, pool = _fitted(rng)
+    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool)
+    ours = forest.predict(dm, rows, cols, 100.0)
+    theirs = rf.predict_proba(x)
+    assert ours.shape == (len(rows), 32)
+    np.testing.assert_allclose(ours[:, rf.classes_], theirs, atol=1e-6)
+    assert np.all(ours[:, [0, 9, 31]] == 0)
+    # tree by tree: the leaf each pixel reaches is sklearn's apply()
+    leaves = forest.leaves(dm, rows, cols, 100.0)
+    for t, est in enumerate(rf.estimators_):
+        np.testing.assert_array_equal(leaves[t] - forest.roots[t], est.apply(x))
+
+
+def test_inference_evaluates_only_the_features_on_the_path(monkeypatch):
+    rng = np.random.default_rng(3)
+    rf, dm, rows, cols, x, pool = _fitted(rng, trees=2, depth=6)
+    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool)
+    evaluated = []
+    real = forest_mod.depth_features
+
+    def counting(depth_m, r, c, offsets, focal):
+        evaluated.append(len(r))
+        return real(depth_m, r, c, offsets, focal)
+    monkeypatch.setattr(forest_mod, "depth_features", counting)
+    forest.predict(dm, rows, cols, 100.0)
+    # one feature per pixel per level per tree at most: the decision path lengths
+    path = sum(int(est.decision_path(x).sum()) - len(rows) for est in rf.estimators_)
+    assert sum(evaluated) == path
+    assert sum(evaluated) <= 2 * 6 * len(rows) < len(rows) * len(pool)
+
+
+def test_model_round_trip_and_bad_files(tmp_path):
+    rng = np.random.default_rng(4)
+    rf, dm, rows, cols, x, pool = _fitted(rng, trees=2, depth=5)
+    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool, {"note": "test"})
+    model = TrackerModel(forest, np.linspace(0.01, 0.1, 20))
+    path = tmp_path / "m.npz"
+    model.save(path)
+    back = TrackerModel.load(path)
+    np.testing.assert_array_equal(back.forest.feature, forest.feature)
+    np.testing.assert_allclose(back.forest.predict(dm, rows, cols, 100.0),
+                               forest.predict(dm, rows, cols, 100.0), atol=2e-3)
+    np.testing.assert_allclose(back.push_m, model.push_m)
+    assert back.meta["note"] == "test"
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(InputError):
+        TrackerModel.load(bad)
+    with pytest.raises(InputError):
+        TrackerModel.load(tmp_path / "missing.npz")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(InputError):
+        TrackerModel.load(tmp_path / "other.npz")

@@ -1,0 +1,94 @@
+"""Weighted mean shift and joint proposals."""
+
+import numpy as np
+import pytest
+
+from kiosk_mocap.body.parts import JOINT_PART_LABELS, PART
+from kiosk_mocap.skeleton import JOINT_INDEX
+from kiosk_mocap.tracking.proposals import mean_shift, pooling_matrix, propose
+
+
+def _blob(rng, centre, n, sigma=0.02):
+    return np.asarray(centre) + rng.normal(scale=sigma, size=(n, 3))
+
+
+def _reference_mode(points, w, b, start, iterations=200):
+    """Plain mean shift from one start, written out loop by loop."""
+    m = np.array(start, float)
+    for _ in range(iterations):
+        num = np.zeros(3)
+        den = 0.0
+        for x, wi in zip(points, w):
+            k = wi * np.exp(-np.sum((x - m) ** 2) / b ** 2)
+            num += k * x
+            den += k
+        m = num / den
+    return m
+
+
+def test_mode_is_the_heavier_cluster_and_a_fixed_point():
+    rng = np.random.default_rng(0)
+    a = _blob(rng, [0.0, 0.0, 2.0], 120)
+    b = _blob(rng, [0.4, 0.1, 2.1], 60)
+    pts = np.concatenate([a, b])
+    w = np.ones((2, len(pts)))
+    w[1, :120] = 0.1                             # second weighting favours cluster b
+    modes, dens = mean_shift(pts, w, np.array([0.06, 0.06]), iterations=30)
+    ref_a = _reference_mode(pts, w[0], 0.06, a.mean(0))
+    ref_b = _reference_mode(pts, w[1], 0.06, b.mean(0))
+    np.testing.assert_allclose(modes[0], ref_a, atol=2e-3)
+    np.testing.assert_allclose(modes[1], ref_b, atol=2e-3)
+    assert dens[0] > 0 and dens[1] > 0
+
+
+def test_empty_weights_give_no_mode():
+    pts = np.zeros((5, 3))
+    modes, dens = mean_shift(pts, np.zeros((3, 5)), np.full(3, 0.05))
+    assert np.isnan(modes).all() and (dens == 0).all()
+
+
+def test_pooling_matrix_follows_joint_parts():
+    m = pooling_matrix()
+    for j, labels in enumerate(JOINT_PART_LABELS):
+        assert set(np.flatnonzero(m[:, j])) == set(labels)
+    assert m[0].sum() == 0                        # "not a body" never votes
+
+
+def _hand_cloud(rng, z, n):
+    """A hand patch of 10x10 cm at depth z seen by n pixels."""
+    xy = rng.uniform(-0.05, 0.05, (n, 2))
+    return np.column_stack([xy, np.full(n, z)])
+
+
+def test_depth_squared_weight_makes_confidence_an_area():
+    rng = np.random.default_rng(1)
+    focal = 285.0
+    hand = PART["hand_left"]
+    j = JOINT_INDEX["HandLeft"]
+    out = []
+    for z in (1.5, 3.0):
+        # the pixels a 10x10 cm patch covers at depth z (fewer as z grows)
+        n = int(round((0.1 * focal / z) ** 2))
+        pts = _hand_cloud(rng, z, n)
+        probs = np.zeros((n, 32), np.float32)
+        probs[:, hand] = 1.0
+        out.append(propose(pts, probs, focal, 1, np.zeros(20), np.full(20, 0.2)))
+    a, b = out[0].confidence[j], out[1].confidence[j]
+    assert a == pytest.approx(0.01, rel=0.1) and b == pytest.approx(0.01, rel=0.1)
+    assert np.isnan(out[0].positions[JOINT_INDEX["FootRight"]]).all()
+
+
+def test_push_in_along_the_ray_and_probability_threshold():
+    rng = np.random.default_rng(2)
+    pts = _blob(rng, [0.3, 0.2, 2.0], 200, 0.01)
+    probs = np.zeros((200, 32), np.float32)
+    probs[:, PART["head_left_upper"]] = 0.5
+    probs[:, PART["head_right_lower"]] = 0.5
+    probs[:100, PART["knee_left"]] = 0.1         # below the threshold: ignored
+    push = np.full(20, 0.1)
+    p = propose(pts, probs, 285.0, 1, push, min_prob=0.14)
+    h = JOINT_INDEX["Head"]
+    s, q = p.surface[h], p.positions[h]
+    assert q[2] == pytest.approx(s[2] + 0.1)
+    np.testing.assert_allclose(q / q[2], s / s[2])          # same ray
+    assert np.isnan(p.positions[JOINT_INDEX["KneeLeft"]]).all()
