@@ -251,23 +251,14 @@ class DepthStream:
                 except queue.Full:
                     continue
             return
+        self._put_event(item)
+
+    def _put_event(self, item) -> None:
+        # Into the queue even when it is full, by dropping the oldest frame: an error must get
+        # through, and in "drop" mode a new frame is worth more than an old one.
         while True:
             try:
                 self._queue.put_nowait(item)
-                return
-            except queue.Full:
-                try:
-                    old = self._queue.get_nowait()
-                    if isinstance(old, AssembledFrame):
-                        self.counters.overflow_frames += 1
-                except queue.Empty:
-                    pass
-
-    def _put_event(self, error: KioskError) -> None:
-        # an error must get through even to a full queue: make room
-        while True:
-            try:
-                self._queue.put_nowait(error)
                 return
             except queue.Full:
                 try:

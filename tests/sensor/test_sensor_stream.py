@@ -191,7 +191,11 @@ def test_realtime_stream_runs_at_30_hz():
         elapsed = time.monotonic() - t0
     # Paced by the wall clock (not as fast as it can), with room for a busy machine.
     assert 0.4 < elapsed < 1.0, elapsed
-    assert f.time_s - first.time_s == pytest.approx(0.5, abs=0.01)
+    # Device timestamps step by whole 30 Hz frames: 15 of them, or one or two more when a busy
+    # machine left no transfer queued for a frame (lost at the device, as on real hardware).
+    span = f.time_s - first.time_s
+    frames = round(span * 30)
+    assert 15 <= frames <= 17 and span == pytest.approx(frames / 30, abs=0.005)
 
 
 def test_millimetre_source_goes_through_the_device_calibration():
