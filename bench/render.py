@@ -1,6 +1,6 @@
 """Rendering and segmentation speed, against a plain numpy pass over the same images.
 
-    /work/venv/bin/python bench/render.py [--frames 60]
+    python bench/render.py [--frames 60]
 
 1. Rendering at 320x240: a CMU clip performed by two people in a room with two boxes, Kinect
    noise on; frames per second (median of per-frame times), against the baseline of one

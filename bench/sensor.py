@@ -1,6 +1,6 @@
 """Sensor benchmark: CPU time per depth frame in the driver, against numpy unpacking alone.
 
-    /work/venv/bin/python bench/sensor.py [--frames 120] [--layouts]
+    python bench/sensor.py [--frames 120] [--layouts]
 
 1. The virtual Kinect runs as fast as possible; its isochronous transfers are captured at the
    transport seam, then fed to the driver's DepthStream in this thread: per frame, the CPU time

@@ -1,6 +1,6 @@
 """Skeleton tracker speed, against the segmentation alone on the same frames.
 
-    /work/venv/bin/python bench/tracker.py [--frames 90] [--width 640] [--model M]
+    python bench/tracker.py [--frames 90] [--width 640] [--model M]
 
 A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away, the
 empty room first so the segmentation learns its background. Per frame, one core
