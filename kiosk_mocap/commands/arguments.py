@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
+
+from ..errors import InputError
 
 
 def finite_number(text: str) -> float:
@@ -35,3 +38,9 @@ def whole_number(low: int, high: int | None = None):
             raise argparse.ArgumentTypeError(f"must be {limit}, not {value}")
         return value
     return parse
+
+
+def refuse_to_overwrite(path: Path, force: bool) -> None:
+    """An existing output is kept unless the user said --force."""
+    if path.exists() and not force:
+        raise InputError(f"{path} already exists", hint="use --force to overwrite it or -o to choose another name")

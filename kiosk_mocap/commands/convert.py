@@ -13,6 +13,7 @@ from ..formats.bvh_write import PROFILES
 from ..formats.kinect_xml import read_take
 from ..motion.fill import DEFAULT_MAX_GAP, METHODS as FILL_METHODS
 from ..skeleton import JOINT_NAMES, MIRROR
+from .arguments import refuse_to_overwrite
 
 
 def add_parser(subparsers, name):
@@ -42,8 +43,7 @@ def add_parser(subparsers, name):
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else Path(args.take).with_suffix(".bvh")
-    if out.exists() and not args.force:
-        raise InputError(f"{out} already exists", hint="use --force to overwrite it or -o to choose another name")
+    refuse_to_overwrite(out, args.force)
     if args.fps is not None and not (0 < args.fps <= 1000):
         raise InputError(f"--fps {args.fps} is out of range", hint="use a rate between 1 and 1000")
     take = read_take(args.take)

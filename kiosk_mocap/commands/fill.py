@@ -9,8 +9,10 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..formats.kinect_xml import read_take, write_take
+from ..motion.rest_pose import check_take
 from ..motion.fill import DEFAULT_MAX_GAP, DEFAULT_METHOD, METHODS, fill_gaps
-from ..skeleton import JOINT_NAMES, Take, TrackingState
+from ..skeleton import JOINT_NAMES, Take
+from .arguments import refuse_to_overwrite
 
 
 def add_parser(subparsers, name):
@@ -34,26 +36,13 @@ def add_parser(subparsers, name):
     return p
 
 
-def check_output(out: Path, force: bool) -> None:
-    if out.exists() and not force:
-        raise InputError(f"{out} already exists", hint="use --force to overwrite it or -o to choose another name")
-
-
-def checked_take(take: Take, path: str) -> Take:
-    """A take there is something to work on in: frames, and a joint seen somewhere."""
-    if len(take) == 0:
-        raise InputError("the take has no frames", path=path)
-    if not (take.states != TrackingState.NOT_TRACKED).any():
-        raise InputError("no joint is tracked in any frame: there is nothing to work from", path=path)
-    return take
-
-
 def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
-    check_output(out, args.force)
+    refuse_to_overwrite(out, args.force)
     if not (args.max_gap >= 0):
         raise InputError(f"--max-gap {args.max_gap} must be >= 0 seconds")
-    take = checked_take(read_take(args.take), os.fspath(args.take))
+    take = read_take(args.take)
+    check_take(take, os.fspath(args.take), every_joint=False)
     result = fill_gaps(take.times, take.positions, take.states, args.method, args.max_gap,
                        args.include_inferred)
     summary = result.summary()

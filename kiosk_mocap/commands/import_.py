@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
-from .arguments import finite_number, positive_number
+from .arguments import finite_number, positive_number, refuse_to_overwrite
 from ..formats import bvh_import, detect, kinect_xml, msrc12, utkinect
 from ..skeleton import Take
 
@@ -45,9 +45,7 @@ def add_parser(subparsers, name):
 def run(args: argparse.Namespace) -> int:
     source = Path(args.source)
     output = Path(args.output) if args.output else source.with_suffix(".xml")
-    if output.exists() and not args.force:
-        raise InputError(f"{output} already exists",
-                         hint="use --force to overwrite it or -o to choose another name")
+    refuse_to_overwrite(output, args.force)
     if output.exists() and source.exists() and os.path.samefile(source, output):
         raise InputError("the output would overwrite the file being imported", output)
     if not output.resolve().parent.is_dir():

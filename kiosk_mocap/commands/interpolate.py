@@ -11,7 +11,7 @@ from ..errors import InputError
 from ..formats.kinect_xml import read_take, write_take
 from ..motion import transition as tr
 from ..motion.quality import measure
-from .fill import check_output
+from .arguments import refuse_to_overwrite
 
 
 def transition_length(text: str):
@@ -59,7 +59,7 @@ def add_parser(subparsers, name):
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
-    check_output(out, args.force)
+    refuse_to_overwrite(out, args.force)
     if len(args.takes) < 2:
         raise InputError("give at least two takes to join")
     names = [os.fspath(t) for t in args.takes]

@@ -11,7 +11,7 @@ import numpy as np
 from ..formats.kinect_xml import read_take
 from ..motion.quality import BONE_NAMES, bone_seen, joint_speed, measure, ranges_of
 from ..motion.rest_pose import bone_length_samples
-from .fill import checked_take
+from ..motion.rest_pose import check_take
 
 BLOCKS = " ▁▂▃▄▅▆▇█"
 
@@ -126,7 +126,8 @@ def _v(value) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    take = checked_take(read_take(args.take), args.take)
+    take = read_take(args.take)
+    check_take(take, args.take, every_joint=False)
     figures = measure(take)
     if args.json:
         print(json.dumps(figures, indent=2))

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..formats.kinect_xml import read_take, write_take
 from ..motion.resample import DEFAULT_METHOD, MAX_FPS, METHODS, resample_take
-from .fill import check_output
+from .arguments import refuse_to_overwrite
 
 
 def add_parser(subparsers, name):
@@ -32,7 +32,7 @@ def add_parser(subparsers, name):
 
 def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
-    check_output(out, args.force)
+    refuse_to_overwrite(out, args.force)
     if not (0 < args.fps <= MAX_FPS):
         raise InputError(f"--fps {args.fps:g} is out of range", hint=f"use a rate between 1 and {MAX_FPS:g}")
     take = read_take(args.take)
