@@ -191,11 +191,14 @@ def test_realtime_stream_runs_at_30_hz():
         elapsed = time.monotonic() - t0
     # Paced by the wall clock (not as fast as it can), with room for a busy machine.
     assert 0.4 < elapsed < 1.0, elapsed
-    # Device timestamps step by whole 30 Hz frames: 15 of them, or one or two more when a busy
-    # machine left no transfer queued for a frame (lost at the device, as on real hardware).
+    # Device timestamps step by whole 30 Hz frames and follow the wall clock. More than 15 steps
+    # only when a busy machine left no transfer queued for a frame: lost at the device, as on
+    # real hardware, and counted there.
     span = f.time_s - first.time_s
     frames = round(span * 30)
-    assert 15 <= frames <= 17 and span == pytest.approx(frames / 30, abs=0.005)
+    assert span == pytest.approx(frames / 30, abs=0.005)
+    assert frames >= 15 and abs(span - elapsed) < 0.1, (span, elapsed)
+    assert frames == 15 or vk.stats.packets_unqueued > 0
 
 
 def test_millimetre_source_goes_through_the_device_calibration():
