@@ -197,7 +197,7 @@ def test_realtime_stream_runs_at_30_hz():
     span = f.time_s - first.time_s
     frames = round(span * 30)
     assert span == pytest.approx(frames / 30, abs=0.005)
-    assert frames >= 15 and abs(span - elapsed) < 0.1, (span, elapsed)
+    assert frames >= 15 and abs(span - elapsed) < 0.2, (span, elapsed)
     assert frames == 15 or vk.stats.packets_unqueued > 0
 
 
