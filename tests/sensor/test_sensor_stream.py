@@ -192,13 +192,13 @@ def test_realtime_stream_runs_at_30_hz():
     # Paced by the wall clock (not as fast as it can), with room for a busy machine.
     assert 0.4 < elapsed < 1.0, elapsed
     # Device timestamps step by whole 30 Hz frames and follow the wall clock. More than 15 steps
-    # only when a busy machine left no transfer queued for a frame: lost at the device, as on
-    # real hardware, and counted there.
+    # only when a busy machine left no transfer queued for a frame (lost at the device, as on
+    # real hardware) or the reader fell behind a full queue; both are counted.
     span = f.time_s - first.time_s
     frames = round(span * 30)
     assert span == pytest.approx(frames / 30, abs=0.005)
     assert frames >= 15 and abs(span - elapsed) < 0.2, (span, elapsed)
-    assert frames == 15 or vk.stats.packets_unqueued > 0
+    assert frames == 15 or vk.stats.packets_unqueued + stream.counters.overflow_frames > 0
 
 
 def test_millimetre_source_goes_through_the_device_calibration():
