@@ -136,3 +136,50 @@ def test_interpolate_command_writes_ranges_to_the_sidecar(tmp_path):
     assert synthetic["kind"] == "synthetic" and meta["ranges"][2]["source"] == "b.xml"
     assert len(joined) == 80 + synthetic["last"] - synthetic["first"] + 1
     assert (joined.states[synthetic["first"]:synthetic["last"] + 1] == I).all()
+
+
+def test_quintic_basis_has_the_end_values_slopes_and_no_end_acceleration():
+    """Checked against numpy's own polynomial derivatives of the four weights."""
+    from kiosk_mocap.motion.hermite import quintic_basis
+    s = np.linspace(0, 1, 11)
+    # Fit each weight exactly (degree 5 through 11 points), then differentiate the polynomial.
+    weights = [np.polynomial.Polynomial.fit(s, w, 5, domain=[0, 1], window=[0, 1])
+               for w in quintic_basis(s)]
+    expected = {0: ([1, 0], [0, 0]), 1: ([0, 0], [1, 0]), 2: ([0, 1], [0, 0]), 3: ([0, 0], [0, 1])}
+    for k, w in enumerate(weights):
+        values, slopes = expected[k]
+        np.testing.assert_allclose(w([0, 1]), values, atol=1e-9)
+        np.testing.assert_allclose(w.deriv()([0, 1]), slopes, atol=1e-9)
+        np.testing.assert_allclose(w.deriv(2)([0, 1]), [0, 0], atol=1e-8)
+
+
+def test_lost_track_ends_are_left_out_at_seams_only_and_recorded(tmp_path):
+    take, _ = rigid_take(frames=90, seed=4, hinges=True)
+    a, b = part(take, 0, 40), part(take, 50, 90)
+    # The sensor loses the person: a's last 3 frames collapse the spine (ShoulderCenter drops
+    # onto the hips), the very last sees nobody; b's first 2 stretch the hips to 3x.
+    a.positions[-3:, J["ShoulderCenter"]] = a.positions[-3:, J["Spine"]] + [0, 0.02, 0]
+    a.states[-1] = N
+    b.positions[:2, J["HipLeft"]] = (b.positions[:2, J["HipCenter"]]
+                                     + 3 * (b.positions[:2, J["HipLeft"]] - b.positions[:2, J["HipCenter"]]))
+    # ... and the same at the outer ends, which are no seam and stay.
+    a.positions[0, J["ShoulderCenter"]] = a.positions[0, J["Spine"]]
+    b.states[-1] = N
+    assert tr.lost_track_ends(a) == (1, 3) and tr.lost_track_ends(b) == (2, 1)
+    result = tr.join_takes([a, b], ["a", "b"], method="spline", transition=0.5, align=False)
+    real = [r for r in result.take.meta["ranges"] if r["kind"] == "real"]
+    assert real[0]["source_frames"] == [0, 36] and real[0]["lost_track_frames_left_out"] == [0, 3]
+    assert real[1]["source_frames"] == [2, 39] and real[1]["lost_track_frames_left_out"] == [2, 0]
+    np.testing.assert_array_equal(result.take.positions[:37], a.positions[:37])
+    assert len(result.take) == 37 + result.transitions[0].frames + 38
+    kept = tr.join_takes([a, b], method="spline", transition=0.5, align=False, keep_ends=True)
+    assert len(kept.take) == 40 + kept.transitions[0].frames + 40
+    assert all("lost_track_frames_left_out" not in r for r in kept.take.meta["ranges"])
+    # The command says what it left out.
+    write_take(a, tmp_path / "a.xml")
+    write_take(b, tmp_path / "b.xml")
+    out = tmp_path / "j.xml"
+    assert main(["interpolate", str(tmp_path / "a.xml"), str(tmp_path / "b.xml"), "-o", str(out),
+                 "--no-align", "--transition", "0.5"]) == 0
+    meta = json.loads(out.with_suffix(".json").read_text())["meta"]
+    assert meta["ranges"][0]["lost_track_frames_left_out"] == [0, 3]

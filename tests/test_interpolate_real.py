@@ -49,5 +49,7 @@ def test_measured_figures_on_real_pairs(figures, capsys):
         assert fig[method][:, 0].max() < 1e-4      # under 0.1 mm
     for method in ("linear", "thesis"):
         assert fig[method][:, 0].max() > 1e-3      # positions blended: bones do change
-    # Leaving a take, the spline keeps its velocity where linear starts from rest.
+    # Leaving a take the spline keeps its velocity where linear starts from rest, and entering
+    # the next it arrives at that take's speed where linear arrives at rest.
     assert np.nanmean(fig["spline"][:, 1]) < np.nanmean(fig["linear"][:, 1])
+    assert np.nanmean(fig["spline"][:, 2]) < np.nanmean(fig["linear"][:, 2])

@@ -52,6 +52,10 @@ def add_parser(subparsers, name):
     p.add_argument("--tolerance", type=float, default=tr.THESIS_TOLERANCE, metavar="METRES",
                    help=f"thesis: every joint this close ends the transition "
                         f"(default {tr.THESIS_TOLERANCE:g} m), at most {tr.THESIS_MAX_FRAMES} frames")
+    p.add_argument("--keep-ends", action="store_true",
+                   help="keep every frame at the seams (default: frames at a seam where the "
+                        "sensor had lost the person, nobody seen or a torso bone more than "
+                        f"{tr.LOST_TRACK_TOLERANCE * 100:.0f}%% off its length in the take, are left out)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
@@ -66,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     takes = [read_take(t) for t in names]
     result = tr.join_takes(takes, [os.path.basename(n) for n in names], method=args.method,
                            transition=args.transition, align=args.align, step=args.step,
-                           tolerance=args.tolerance)
+                           tolerance=args.tolerance, keep_ends=args.keep_ends)
     write_take(result.take, out)
     quality = measure(result.take)
     if args.json:
@@ -85,7 +89,10 @@ def run(args: argparse.Namespace) -> int:
             align = r.get("alignment")
             moved = (f"  turned {align['yaw_deg']:+.1f} deg, moved "
                      + " ".join(f"{v:+.2f}" for v in align["translation_m"]) + " m") if align else ""
-            print(f"  {span} {r['source']}{moved}")
+            left_out = r.get("lost_track_frames_left_out")
+            lost = (f"  (frames {r['source_frames'][0]}-{r['source_frames'][1]}; lost track: "
+                    f"{left_out[0]} left out at the start, {left_out[1]} at the end)") if left_out else ""
+            print(f"  {span} {r['source']}{moved}{lost}")
         else:
             change = changes.get(r["first"], {}).get("max_change_m", 0.0)
             enter, leave = seams.get(r["first"], {}), seams.get(r["last"] + 1, {})

@@ -1,7 +1,13 @@
-"""Cubic Hermite curves for points and for rotations, vectorised over any leading dimensions.
+"""Hermite curves for points and for rotations, vectorised over any leading dimensions.
 
-A cubic Hermite segment runs from a value with a given velocity to another value with a given
-velocity. For points it is the textbook polynomial. For rotations it is the same polynomial in
+A Hermite segment runs from a value with a given velocity to another value with a given
+velocity. The cubic (`hermite_basis`) is the textbook polynomial; it is what chains of
+segments through samples use (resampling, gap filling), where the acceleration should be free
+to vary. The quintic (`quintic_basis`) also has zero acceleration at both ends: a single
+segment bridging two pieces of real motion (a transition) then leaves and enters them
+following each one's own straight-line motion for the first and last frames, where a cubic
+curves at once (its end acceleration is 6 x the displacement / duration^2) and the seam shows a
+jump in frame-to-frame velocity. For points either is a polynomial. For rotations it is the same polynomial in
 the rotation-vector space of the segment's first rotation (as scipy's RotationSpline does):
 
     q(s) = q0 * exp(r(s)),   r(0) = 0,  r(1) = log(q0^-1 q1),
@@ -29,15 +35,24 @@ def hermite_basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
     return 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
 
 
+def quintic_basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The quintic Hermite weights of p0, v0, p1, v1 with zero acceleration at both ends."""
+    s = np.asarray(s, dtype=np.float64)
+    s3 = s * s * s
+    s4, s5 = s3 * s, s3 * s * s
+    h01 = 10 * s3 - 15 * s4 + 6 * s5
+    return 1 - h01, s - 6 * s3 + 8 * s4 - 3 * s5, h01, -4 * s3 + 7 * s4 - 3 * s5
+
+
 def ease(s: np.ndarray) -> np.ndarray:
     """The ease-in/ease-out weight 3s^2 - 2s^3: 0 to 1 with zero slope at both ends."""
     return hermite_basis(s)[2]
 
 
-def hermite_points(p0, v0, p1, v1, s, duration) -> np.ndarray:
-    """Points on cubic Hermite segments: p0 with velocity v0 (per second) to p1 with v1, over
+def hermite_points(p0, v0, p1, v1, s, duration, basis=hermite_basis) -> np.ndarray:
+    """Points on Hermite segments: p0 with velocity v0 (per second) to p1 with v1, over
     `duration` seconds, at fractions s. Arrays broadcast; s and duration over the last axis."""
-    h00, h10, h01, h11 = hermite_basis(s)
+    h00, h10, h01, h11 = basis(s)
     h00, h10, h01, h11 = (h[..., None] for h in (h00, h10, h01, h11))
     d = np.asarray(duration, dtype=np.float64)[..., None]
     return h00 * p0 + h10 * d * v0 + h01 * p1 + h11 * d * v1
@@ -96,15 +111,15 @@ def inverse_right_jacobian_apply(phi: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + 0.5 * cross + c * np.cross(phi, cross)
 
 
-def hermite_rotations(q0, w0, q1, w1, s, duration) -> np.ndarray:
-    """Quaternions on cubic Hermite rotation segments from q0 turning at w0 (body frame,
-    rad/s) to q1 turning at w1, over `duration` seconds, at fractions s (see module notes).
-    With w0 = w1 = 0 this is slerp with the ease weight."""
+def hermite_rotations(q0, w0, q1, w1, s, duration, basis=hermite_basis) -> np.ndarray:
+    """Quaternions on Hermite rotation segments from q0 turning at w0 (body frame, rad/s) to
+    q1 turning at w1, over `duration` seconds, at fractions s (see module notes). With
+    w0 = w1 = 0 and the cubic basis this is slerp with the ease weight."""
     theta = relative_rotvec(q0, q1)
     d = np.asarray(duration, dtype=np.float64)[..., None]
     m0 = d * w0
     m1 = d * inverse_right_jacobian_apply(theta, w1)
-    _, h10, h01, h11 = hermite_basis(s)
+    _, h10, h01, h11 = basis(s)
     r = h10[..., None] * m0 + h01[..., None] * theta + h11[..., None] * m1
     return normalize(quat_multiply(q0, quat_exp(r)))
 

@@ -15,9 +15,20 @@ SIGGRAPH 2002):
   (motion/skeletal.py); the root moves along the straight line and every joint rotation is
   slerped with the ease weight; positions come from forward kinematics, so bone lengths do not
   change inside the transition.
-- spline: as slerp, but the root follows a cubic Hermite and every rotation a cubic Hermite
-  rotation curve (motion/hermite.py) with the velocities the motion had at both ends, so the
-  transition leaves the first take and enters the next at the speed they were moving.
+- spline: as slerp, but the root follows a Hermite curve and every rotation a Hermite rotation
+  curve (motion/hermite.py) with the velocities the motion had at both ends, so the transition
+  leaves the first take and enters the next at the speed they were moving. The curves are
+  quintic with zero acceleration at both ends: measured on the MSRC-12 pairs, cubic ones curve
+  so fast next to the seams that their frame-to-frame velocity jumps there were larger than
+  linear's on 3 of 12 pairs (see docs/interpolation.md).
+
+Lost track at the seams: where a Kinect loses the person (walking out, turning away) its last
+or first frames of a take show a collapsed or stretched skeleton, or nobody at all. A
+transition anchored on such a pose swings the body through it. So frames at the end of a take
+before a seam, and at the start of one after a seam, are left out while no joint is seen or a
+torso bone (spine, neck, shoulders, hips) is more than LOST_TRACK_TOLERANCE off its median
+length in that take (at least one frame always stays). keep_ends=True keeps them; the ranges
+say which frames were used and how many were left out.
 
 Alignment (every method but thesis, unless align=False): the next take is turned about the
 vertical and moved along the floor as a rigid whole so its first pose lies as close as possible
@@ -44,8 +55,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, Take, TrackingState
-from .hermite import ease, hermite_points, hermite_rotations, relative_rotvec
+from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, Take, TrackingState
+from .hermite import ease, hermite_points, hermite_rotations, quintic_basis, relative_rotvec
 from .rest_pose import NotEnoughData, check_take, estimate_rest_skeleton, fill_untracked
 from .rotations import slerp
 from .skeletal import level, rebuild, solve_motion, unlevel
@@ -61,6 +72,9 @@ AUTO_MIN_SPEED = 0.5              # m/s
 AUTO_SPEED_WINDOW = 0.5           # seconds each side of a seam
 SKELETON_WINDOW = 3.0             # seconds each side whose median bones the transition uses
 VELOCITY_WINDOW = 0.1             # seconds each side over which end velocities are measured
+LOST_TRACK_TOLERANCE = 0.3        # share of its median length a torso bone may be off
+TORSO = [JOINT_INDEX[n] for n in ("Spine", "ShoulderCenter", "ShoulderLeft", "ShoulderRight",
+                                  "HipLeft", "HipRight")]   # the bones ending at these joints
 DEFAULT_FRAME_INTERVAL = 1.0 / 30.0
 FEET = [JOINT_INDEX["FootLeft"], JOINT_INDEX["FootRight"]]
 
@@ -151,6 +165,30 @@ def _check(takes: list[Take], names: list[str], method: str) -> np.ndarray:
     return layouts[0]
 
 
+def lost_track_ends(take: Take) -> tuple[int, int]:
+    """How many frames at the start and at the end of `take` show a lost track (see the module
+    notes): (head, tail), leaving at least one frame between them."""
+    seen = take.states != TrackingState.NOT_TRACKED
+    both = seen[:, TORSO] & seen[:, PARENTS[TORSO]]
+    lengths = np.linalg.norm(take.positions[:, TORSO] - take.positions[:, PARENTS[TORSO]], axis=-1)
+    usable = seen.any(axis=1)
+    for bone in range(len(TORSO)):
+        measured = lengths[both[:, bone], bone]
+        if measured.size == 0:           # a layout without this bone (e.g. seated mode)
+            continue
+        median = np.median(measured)
+        usable &= both[:, bone] & (np.abs(lengths[:, bone] - median) <= LOST_TRACK_TOLERANCE * median)
+    good = np.flatnonzero(usable)
+    if good.size == 0:
+        return 0, 0
+    return int(good[0]), int(len(take) - 1 - good[-1])
+
+
+def _frames(take: Take, start: int, stop: int) -> Take:
+    return Take(take.times[start:stop], take.positions[start:stop], take.states[start:stop],
+                take.meta)
+
+
 def thesis_path(start: np.ndarray, target: np.ndarray, step: float = THESIS_STEP,
                 tolerance: float = THESIS_TOLERANCE,
                 max_frames: int = THESIS_MAX_FRAMES) -> np.ndarray:
@@ -239,14 +277,15 @@ def rotation_transition(method, a_times, a_pos, a_states, b_times, b_pos, b_stat
     else:
         va, wa = _end_velocities(a_times, ma.root, ma.quats, at_end=True)
         vb, wb = _end_velocities(b_times, mb.root, mb.quats, at_end=False)
-        root = hermite_points(ra, va, rb, vb, s, duration)
-        quats = hermite_rotations(qa[None], wa[None], qb[None], wb[None], s[:, None], duration)
+        root = hermite_points(ra, va, rb, vb, s, duration, quintic_basis)
+        quats = hermite_rotations(qa[None], wa[None], qb[None], wb[None], s[:, None], duration,
+                                  quintic_basis)
     return rebuild(root, quats, rest)
 
 
 def join_takes(takes: list[Take], names: list[str] | None = None, method: str = DEFAULT_METHOD,
                transition: float | str = "auto", align: bool = True, step: float = THESIS_STEP,
-               tolerance: float = THESIS_TOLERANCE) -> JoinResult:
+               tolerance: float = THESIS_TOLERANCE, keep_ends: bool = False) -> JoinResult:
     """One take of `takes` in order with transitions between them (see the module notes).
     Inputs are not changed. InputError for takes that cannot be joined."""
     if method not in METHODS:
@@ -261,6 +300,12 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
     names = list(names) if names is not None else [f"take {i + 1}" for i in range(len(takes))]
     layout = _check(takes, names, method)
     align = align and method != "thesis"
+    # (first, stop) of the frames of each take that are used: lost-track ends at seams left out.
+    used = []
+    for index, take in enumerate(takes):
+        head, tail = (0, 0) if keep_ends else lost_track_ends(take)
+        used.append((head if index > 0 else 0, len(take) - (tail if index < len(takes) - 1 else 0)))
+    originals, takes = takes, [_frames(t, a, b) for t, (a, b) in zip(takes, used)]
 
     out_rotation = camera_to_character_rotation(takes[0].gravity())
     # Each take filled (NotTracked joints from their neighbours) and placed in the output's
@@ -352,9 +397,12 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
         pieces_p.append(take.positions if index == 0 or not align
                         else take.positions @ a.matrix.T + a.offset)
         pieces_s.append(take.states)
+        first, stop = used[index]
         entry = {"kind": "real", "first": frame, "last": frame + len(take) - 1,
-                 "source": names[index], "source_frames": [0, len(take) - 1],
+                 "source": names[index], "source_frames": [first, stop - 1],
                  "time_shift_s": float(shift_t)}
+        if first or stop < len(originals[index]):
+            entry["lost_track_frames_left_out"] = [first, len(originals[index]) - stop]
         if align and index > 0:
             entry["alignment"] = a.record()
         ranges.append(entry)
