@@ -25,10 +25,18 @@ class TiltState:
         return self.tilt_half_degrees / 2.0
 
     @property
-    def gravity(self) -> tuple[float, float, float]:
-        """Acceleration in m/s^2 in the sensor's frame (libfreenect's freenect_get_mks_accel)."""
+    def acceleration(self) -> tuple[float, float, float]:
+        """What the accelerometer reads, m/s^2 in the sensor's frame (libfreenect's
+        freenect_get_mks_accel): at rest the push of the stand, +Y (up) on a level sensor."""
         k = STANDARD_GRAVITY / self.counts_per_g
         return (self.accel_x * k, self.accel_y * k, self.accel_z * k)
+
+    @property
+    def gravity(self) -> tuple[float, float, float]:
+        """The way things fall, m/s^2 in the sensor's frame: the reading at rest turned round,
+        (0, -9.8, 0) on a level sensor, as the Kinect SDK's AccelerometerGetCurrentReading
+        reports it (in g) and as a take's gravity is kept."""
+        return tuple(0.0 - a for a in self.acceleration)
 
     @property
     def status_name(self) -> str:
@@ -36,5 +44,5 @@ class TiltState:
 
     @property
     def pitch_from_gravity_deg(self) -> float:
-        x, y, z = self.gravity
+        x, y, z = self.acceleration
         return math.degrees(math.atan2(z, y)) if (y or z) else 0.0

@@ -586,8 +586,10 @@ class _VirtualIsoStream(IsoStream):
             with k.lock:
                 if not k.connected:
                     break
-                target = int((time.monotonic() - t0) * P.MICROFRAMES_PER_SECOND) \
-                    if k.realtime else mf + per_loop
+                # At most one queue's worth of microframes per pass, so completed transfers
+                # reach the host even while a slow frame source keeps the clock ahead of us.
+                target = min(int((time.monotonic() - t0) * P.MICROFRAMES_PER_SECOND),
+                             mf + per_loop) if k.realtime else mf + per_loop
                 stalled = time.monotonic() < k._stall_until
                 while mf < target and not stalled:
                     pkt = k._microframe(mf, self._state)

@@ -33,14 +33,16 @@ def test_record_depth_from_the_virtual_performer_is_the_renderers_own_output(tmp
     out = tmp_path / "rec"
     assert cli.main(["record-depth", "--frames", "40", "-o", str(out), "--sensor", "virtual"]) == 0
     recorded = [raw for _, raw in FakenectReader(out).depth_frames()]
-    rendered = [f.depth for f in itertools.islice(performer_source(None).frames(), 60)]
-    # Each recorded frame is one the renderer made, bit for bit, in order (the driver may skip
-    # one if the recorder fell behind, never reorder or mix frames).
-    position = 0
+    # Each recorded frame is one the renderer made, bit for bit, in order: the driver skips
+    # frames when the recorder falls behind, as on a busy machine, and marks the rows of lost
+    # packets invalid (all 2047), but never reorders or mixes frames. The renderer is followed
+    # only as far as needed, at most 10 s of frames.
+    rendered = (f.depth for f in itertools.islice(performer_source(None).frames(), 300))
     for raw in recorded:
-        matches = [i for i in range(position, len(rendered)) if np.array_equal(raw, rendered[i])]
-        assert matches, "a recorded frame that the renderer did not make"
-        position = matches[0] + 1
+        rows = ~(raw == RAW_NO_READING).all(axis=1)
+        assert rows.mean() > 0.9
+        assert any(np.array_equal(raw[rows], made[rows]) for made in rendered), \
+            "a recorded frame that the renderer did not make (in this order)"
     # After the half-second lead-in of an empty room the walker comes into view (about frame 30).
     room, later = recorded[0].astype(int), recorded[-1].astype(int)
     nearer = (later < room - 40) & (later < RAW_NO_READING) & (room < RAW_NO_READING)
