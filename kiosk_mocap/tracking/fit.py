@@ -1,5 +1,9 @@
 """Assembling the 20 joints from the proposals: a skeleton fit with memory.
 
+Before the fit, `resolve_sides` puts left and right of the limbs right by where they lie
+across the torso (the forest's commonest mistake is a limb given the other side's labels);
+see there.
+
 `SkeletonFit.update(proposals)` walks the hierarchy from HipCenter outwards (every parent
 before its children) and decides each joint:
 
@@ -15,16 +19,21 @@ before its children) and decides each joint:
 - **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m).
 
+Those are the fit's own states (they decide the priors and which bones are measured). What
+it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
+reported Tracked only with `report_confidence_m2` of supporting surface, where the two
+previous frames' proposals, moving on at their speed, put it (within `report_step_m`), and
+at about the learned length from its parent (`report_length_share`); the hips (no body part
+of their own) are never reported Tracked. The rest are reported
+Inferred, at the same positions.
+
 Bone lengths are learned per person: the median of the lengths measured between two Tracked
 joints over the first `learn_frames` measurements, then followed slowly (`follow`) by
 measurements within 25 % of the estimate only, so they stay stable over a take; `reset()`
-forgets them (a new person). Left and right are kept consistent: when both sides'
-proposals of a pair land on the same spot only the side that was there before keeps it, and a side flip of
-a limb's proposal (the forest's commonest mistake) is a jump away from where the joint was
-Tracked, so the joint keeps its place from the previous frame instead (Inferred). Swapping
-pairs explicitly (to fit the previous frame better, or to lie the right way round along the
-shoulders' and hips' axis) was tried and measured worse on the training motions, so the
-fit does not do it.
+forgets them (a new person). Left and right are kept consistent: besides `resolve_sides`,
+when both sides' proposals of a pair still land on the same spot only the side that was
+there before keeps it, and a side flip of a limb's proposal is a jump away from where the
+joint was Tracked, so the joint keeps its place from the previous frame instead (Inferred).
 """
 
 from __future__ import annotations
@@ -36,8 +45,57 @@ import numpy as np
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, JOINT_NAMES, MIRROR, PARENTS, TrackingState
 
+# The hips have no body part of their own: they are placed between the lower torso's and the
+# thigh's parts (`proposals.BOUNDARY`), often 10-20 cm off, so they are never reported
+# Tracked ("a confident visible proposal"), only Inferred.
+DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")])
+
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
                    if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
+
+
+def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.ndarray,
+                  pair_conf: np.ndarray, pair_left: np.ndarray, side: np.ndarray,
+                  pairs: np.ndarray, pairs_right: np.ndarray, margin_m: float = 0.05,
+                  same_spot_m: float = 0.12) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right of the limb pairs put right by where they lie across the torso.
+
+    The forest's commonest mistake is a limb given the other side's labels: both sides'
+    proposals then land on one limb, or swap places. `side` (unit, towards the performer's
+    left; from the torso's shape, not from the labels) says which of two places is the left
+    one. For each pair (left joint `pairs[p]`, right joint `pairs_right[p]`):
+    - both proposals found and apart: swapped when the left one lies more than `margin_m`
+      to the right of the right one (within the margin, e.g. a leg in front of the other
+      seen from the side, the forest's sides are kept);
+    - otherwise (both on one spot, or one missing) the two side-blind modes of the pair
+      (`pair_modes`) are given out the same way, and where they lie too close across the
+      torso to tell, by the forest's own left share around each.
+    Returns new (positions, confidence); unchanged where `side` is unknown."""
+    pos = np.array(positions, dtype=np.float64)
+    conf = np.array(confidence, dtype=np.float64)
+    if side is None or not np.isfinite(side).all() or pair_modes is None:
+        return pos, conf
+    lp, rp = pos[pairs], pos[pairs_right]
+    ok = np.isfinite(lp).all(1) & np.isfinite(rp).all(1)
+    apart = ok & (np.linalg.norm(lp - rp, axis=1) > same_spot_m)
+    across = (lp - rp) @ side
+    swap = apart & (across < -margin_m)
+    a, b = pair_modes[:, 0], pair_modes[:, 1]
+    two = np.isfinite(a).all(1) & np.isfinite(b).all(1) & ~apart
+    ab = (a - b) @ side
+    a_left = np.where(np.abs(ab) > margin_m, ab > 0, pair_left[:, 0] >= pair_left[:, 1])
+    new_l = np.where(swap[:, None], rp, lp)
+    new_r = np.where(swap[:, None], lp, rp)
+    cl, cr = conf[pairs], conf[pairs_right]
+    new_cl = np.where(swap, cr, cl)
+    new_cr = np.where(swap, cl, cr)
+    new_l = np.where(two[:, None], np.where(a_left[:, None], a, b), new_l)
+    new_r = np.where(two[:, None], np.where(a_left[:, None], b, a), new_r)
+    new_cl = np.where(two, np.where(a_left, pair_conf[:, 0], pair_conf[:, 1]), new_cl)
+    new_cr = np.where(two, np.where(a_left, pair_conf[:, 1], pair_conf[:, 0]), new_cr)
+    pos[pairs], pos[pairs_right] = new_l, new_r
+    conf[pairs], conf[pairs_right] = new_cl, new_cr
+    return pos, conf
 
 
 @dataclass
@@ -52,6 +110,16 @@ class FitConfig:
     follow: float = 0.02
     same_spot_m: float = 0.06
     range_m: tuple[float, float] = (0.4, 4.5)
+    # what may be *reported* Tracked (the fit itself goes by the looser tests above): a
+    # proposal with this much support that lies within `report_step_m` of where the two
+    # previous frames' proposals say it should be by now (moving on at the same speed: a
+    # walking person's joints move several cm a frame; a one-frame mislabel or side swap
+    # rarely lands where the motion was heading)
+    report_confidence_m2: float = 0.003
+    report_step_m: float = 0.08
+    # ... and whose bone to its parent is within this share of the learned length (the fit
+    # itself allows `length_ratio` and `length_slack_m`, to keep following a limb)
+    report_length_share: float = 0.25
 
 
 @dataclass
@@ -68,11 +136,13 @@ class SkeletonFit:
         self.previous: np.ndarray | None = None
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
         self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
+        self._last_proposals = np.full((2, JOINT_COUNT, 3), np.nan)   # previous, the one before
 
     def lose(self) -> None:
         """The person is gone for this frame: no prior from the previous one (lengths stay)."""
         self.previous = None
         self.previous_states[:] = TrackingState.NOT_TRACKED
+        self._last_proposals[:] = np.nan
 
     def _consistent_sides(self, pos: np.ndarray, conf: np.ndarray) -> None:
         """When a left and a right proposal land on the same spot (the forest gave both
@@ -184,4 +254,24 @@ class SkeletonFit:
         self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
         self.previous = pos.copy()
         self.previous_states = states.copy()
-        return pos, states
+        return pos, self._reported(states, prop, conf, pos)
+
+    def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
+                  pos: np.ndarray) -> np.ndarray:
+        """The states to report: Tracked only for a well supported proposal where the two
+        previous frames' proposals, moving on at their speed, predict it, at about the
+        learned length from its parent; other Tracked joints are reported Inferred (their
+        positions are the same)."""
+        c = self.config
+        last, before = self._last_proposals
+        predicted = 2.0 * last - before                                 # nan: not both seen
+        step = np.linalg.norm(prop - predicted, axis=1)
+        self._last_proposals = np.stack([prop, last])
+        bone = np.full(JOINT_COUNT, np.nan)
+        bone[1:] = np.linalg.norm(pos[1:] - pos[PARENTS[1:]], axis=1)
+        off = np.abs(bone - self.lengths) > c.report_length_share * self.lengths   # nan: False
+        sure = (conf >= c.report_confidence_m2) & (step <= c.report_step_m) & ~off
+        sure[DERIVED] = False
+        out = states.copy()
+        out[(states == TrackingState.TRACKED) & ~sure] = TrackingState.INFERRED
+        return out

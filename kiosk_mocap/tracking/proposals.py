@@ -10,7 +10,13 @@ Mean shift with a Gaussian kernel (bandwidth per joint) runs from several seeds 
 once, all joints together; the mode with the highest density wins. A surface point lies in
 front of the joint inside the body, so the mode is pushed away from the sensor along its ray
 by a depth offset `push_m` learned in training. The confidence of a proposal is the visible
-area (m^2) of its parts within two bandwidths of the mode.
+area (m^2) of its parts within two bandwidths of the mode. Boundary joints (`BOUNDARY`: the
+hips, Head, hands, feet and Spine) may instead lie on the line between two groups of parts'
+modes, at a share learned in training.
+
+For the fit's left/right decision two more things come out: for every limb pair (`PAIRS`)
+the two strongest distinct modes of both sides' parts pooled ("side-blind"), and the
+direction to the performer's left from the torso's shape (`side_axis`).
 """
 
 from __future__ import annotations
@@ -41,35 +47,87 @@ class Proposals:
     confidence: np.ndarray      # (20,) m^2 of supporting surface, 0 where none
     surface: np.ndarray         # (20, 3) the modes before the push
     boundary_ends: np.ndarray | None = None   # (B, 2, 3) modes of the BOUNDARY joints' parts
+    # side-blind candidates for the limb pairs (`PAIRS`): the two strongest distinct modes of
+    # the left and right parts pooled together, pushed in; their supporting area; and the
+    # share of that support the forest gave to the left side's parts
+    pair_modes: np.ndarray | None = None      # (P, 2, 3), nan where none
+    pair_conf: np.ndarray | None = None       # (P, 2)
+    pair_left: np.ndarray | None = None       # (P, 2) in 0..1
+    side: np.ndarray | None = None            # (3,) unit, towards the performer's left; nan
 
 
 def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
-               seeds: int = 4, iterations: int = 8) -> tuple[np.ndarray, np.ndarray]:
+               seeds: int = 4, iterations: int = 8, every_seed: bool = False,
+               seed_share: np.ndarray | float = 0.0):
     """Weighted mean shift for J point weightings at once.
 
     points (N, 3), weights (J, N) >= 0, bandwidth (J,). Returns the modes (J, 3) (nan where a
-    row of weights is all zero) and their densities (J,) = sum_i w_ji exp(-|x_i - m|^2 / b^2).
-    Seeds: spread over each row's most heavily weighted points. Each row works only on its
-    points of non-zero weight (gathered into a padded (J, M) table), so the cost follows the
-    pixels each joint pools, not J times all of them.
+    row of weights is all zero) and their densities (J,) = sum_i w_ji exp(-|x_i - m|^2 / b^2);
+    with every_seed, the modes (J, K, 3) and densities (J, K) reached from every seed instead.
+    Seeds: the heaviest point of each row, then greedily the point farthest from the seeds so
+    far among the row's 48 heaviest points (or, with seed_share (J,) > 0, 48 points spread
+    over that share of its points from the heaviest down), so that the seeds start on
+    different blobs (two arms, two legs) rather than all on the heaviest one. Each row works
+    only on its points of non-zero weight, gathered into a padded table; rows are batched by
+    how many points they have (a hand's few dozen are not padded to the torso's hundreds),
+    so the cost follows the pixels each joint pools, not J times all of them.
     """
     points = np.asarray(points, dtype=np.float64)
     w = np.asarray(weights, dtype=np.float64)
-    j_count, n = w.shape
-    modes = np.full((j_count, 3), np.nan)
-    dens = np.zeros(j_count)
+    bandwidth = np.asarray(bandwidth, np.float64)
+    j_count = w.shape[0]
+    k = max(1, seeds)
+    modes = np.full((j_count, k, 3), np.nan)
+    dens = np.zeros((j_count, k))
     counts = (w > 0).sum(axis=1)
-    if n == 0 or counts.max() == 0:
+    share = np.broadcast_to(np.asarray(seed_share, np.float64), (j_count,))
+    # batches of rows whose point counts are within a factor of 4 of each other
+    level = np.where(counts > 0, np.ceil(np.log2(np.maximum(counts, 1)) / 2), -1)
+    for lv in np.unique(level[level >= 0]):
+        rows = np.flatnonzero(level == lv)
+        modes[rows], dens[rows] = _mean_shift_rows(points, w[rows], bandwidth[rows],
+                                                   int(counts[rows].max()), k, iterations,
+                                                   share[rows])
+    if every_seed:
         return modes, dens
-    m_max = int(counts.max())
-    order = np.argsort(-w, axis=1, kind="stable")[:, :m_max]   # heaviest first
+    best = np.argmax(dens, axis=1)
+    out_m = modes[np.arange(j_count), best]
+    out_d = dens[np.arange(j_count), best]
+    return out_m, out_d
+
+
+def _mean_shift_rows(points: np.ndarray, w: np.ndarray, bandwidth: np.ndarray, m_max: int,
+                     k: int, iterations: int, seed_share: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """`mean_shift` of rows that all have some weight and at most m_max points: (J, K, 3),
+    (J, K)."""
+    j_count = w.shape[0]
+    counts = (w > 0).sum(axis=1)
+    if m_max < w.shape[1]:
+        order = np.argpartition(-w, m_max - 1, axis=1)[:, :m_max]
+        order = np.take_along_axis(order, np.argsort(-np.take_along_axis(w, order, axis=1),
+                                                     axis=1, kind="stable"), axis=1)
+    else:
+        order = np.argsort(-w, axis=1, kind="stable")              # heaviest first
     pw = np.take_along_axis(w, order, axis=1)                  # (J, M), zeros pad
     pp = points[order]                                         # (J, M, 3)
-    k = min(seeds, m_max)
-    spread = np.minimum(4 * k, np.maximum(counts, 1))          # seeds among the top 4k
-    pick = (np.linspace(0, 1, k)[None, :] * (spread[:, None] - 1)).round().astype(int)
-    m = np.take_along_axis(pp, pick[:, :, None], axis=1)       # (J, K, 3)
-    inv_b2 = 1.0 / np.asarray(bandwidth, np.float64)[:, None, None] ** 2
+    # seed candidates: 48 points, the heaviest, or for rows with a seed_share spread over
+    # that share of the row's points from the heaviest down (where two limbs pool, the 48
+    # heaviest may all lie on the one the forest was surest of)
+    top = min(m_max, 48)
+    span = np.maximum(np.minimum(counts, top), np.round(counts * seed_share)).astype(np.int64)
+    spread = (np.linspace(0.0, 1.0, top)[None, :] * (span[:, None] - 1)).round()
+    cand = np.take_along_axis(pp, spread.astype(np.int64)[:, :, None], axis=1)   # (J, T, 3)
+    valid = np.ones(cand.shape[:2], bool)
+    pick = np.zeros((j_count, k), np.int64)
+    far = np.where(valid, np.inf, -np.inf)
+    for s in range(1, k):
+        last = np.take_along_axis(cand, pick[:, s - 1, None, None], axis=1)   # (J, 1, 3)
+        far = np.minimum(far, ((cand - last) ** 2).sum(-1))
+        far = np.where(valid, far, -np.inf)
+        pick[:, s] = np.argmax(far, axis=1)
+    m = np.take_along_axis(cand, pick[:, :, None], axis=1)     # (J, K, 3)
+    inv_b2 = 1.0 / bandwidth[:, None, None] ** 2
     p2 = (pp * pp).sum(-1)[:, None, :]                         # (J, 1, M)
     ppt = pp.transpose(0, 2, 1)                                # (J, 3, M)
     for it in range(iterations + 1):
@@ -81,18 +139,19 @@ def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
             break
         nm = np.matmul(kw, pp) / np.maximum(s, 1e-300)[..., None]
         m = np.where((s > 0)[..., None], nm, m)
-    best = np.argmax(s, axis=1)
-    ok = counts > 0
-    modes[ok] = m[np.arange(j_count), best][ok]
-    dens[ok] = s[np.arange(j_count), best][ok]
-    return modes, dens
+    return m, s
 
 
 # Joints at the boundary of two groups of parts (the hips, where the thigh meets the lower
 # torso; the head joint, where the head meets the neck; the wrists, hands, ankles and feet,
-# between a limb part and its end): the mode of their pooled parts lies anywhere near the
-# boundary, so they may be placed on the line from the mode of the first group to the mode
-# of the second, a learned share `blend` along it (nan: not learned, use the pooled mode).
+# between a limb part and its end; Spine, between the lower torso (HipCenter's parts) and
+# the upper torso with the neck (ShoulderCenter's)): the mode of their pooled parts lies
+# anywhere near the boundary (for the four big torso parts the mode moves with the pose and
+# with what the forest got right), so they may be placed on the line from the mode of the
+# first group to the mode of the second, a learned share `blend` along it (nan: not
+# learned, use the pooled mode; training keeps a share only where it beats the pooled
+# mode). HipCenter and ShoulderCenter placed this way were measured worse on development
+# motions than their pooled modes, so they are not boundary joints.
 def _labels(*names: str) -> tuple[int, ...]:
     return tuple(PART[n] for n in names)
 
@@ -106,8 +165,102 @@ BOUNDARY: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {
     JOINT_NAMES.index("HandRight"): (_labels("wrist_right"), _labels("hand_right")),
     JOINT_NAMES.index("FootLeft"): (_labels("ankle_left"), _labels("foot_left")),
     JOINT_NAMES.index("FootRight"): (_labels("ankle_right"), _labels("foot_right")),
+    JOINT_NAMES.index("Spine"): (_labels("torso_left_lower", "torso_right_lower"),
+                                 _labels("torso_left_upper", "torso_right_upper", "neck")),
 }
 _BOUNDARY_JOINTS = np.array(list(BOUNDARY), dtype=np.int64)
+
+
+# The limb joints whose left and right the forest confuses most (it tells an elbow from a
+# knee far better than a left elbow from a right one): each is also proposed side-blind,
+# from both sides' parts pooled, and the fit decides which mode is which side.
+PAIRS = np.array([JOINT_NAMES.index(n) for n in (
+    "ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft",
+    "KneeLeft", "AnkleLeft", "FootLeft")], dtype=np.int64)
+PAIR_RIGHT = np.array([JOINT_NAMES.index(JOINT_NAMES[j].replace("Left", "Right"))
+                       for j in PAIRS], dtype=np.int64)
+PAIR_SEPARATION_M = 0.12     # two modes nearer than this are one limb
+
+
+def _pair_matrices(classes: int) -> tuple[np.ndarray, np.ndarray]:
+    """(classes, P) each: the left parts and the right parts of every pair."""
+    left = np.zeros((classes, len(PAIRS)), np.float32)
+    right = np.zeros((classes, len(PAIRS)), np.float32)
+    for p, (a, b) in enumerate(zip(PAIRS, PAIR_RIGHT)):
+        left[list(JOINT_PART_LABELS[a]), p] = 1.0
+        right[list(JOINT_PART_LABELS[b]), p] = 1.0
+    return left, right
+
+
+def pair_weights(probs: np.ndarray, area: np.ndarray, min_prob: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean-shift weights (P, N) of every pair's left and right parts pooled, and the
+    left and the right parts' own shares of them (P, N) each."""
+    lm, rm = _pair_matrices(probs.shape[1])
+    pl, pr = probs @ lm, probs @ rm                            # (N, P)
+    use = (pl + pr) >= min_prob
+    wl = np.where(use, pl * area[:, None], 0.0).T
+    wr = np.where(use, pr * area[:, None], 0.0).T
+    return wl + wr, wl, wr
+
+
+def pair_candidates(points: np.ndarray, seed_modes: np.ndarray, seed_dens: np.ndarray,
+                    wl: np.ndarray, wr: np.ndarray, bandwidth: np.ndarray,
+                    push_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Side-blind candidates of every pair (see `Proposals.pair_modes`) from the modes
+    (P, K, 3) and densities (P, K) mean shift reached from every seed on the pooled
+    weights: the densest mode and the densest of those farther than PAIR_SEPARATION_M
+    from it. bandwidth (P,)."""
+    m, dens = seed_modes, seed_dens
+    p_count = len(PAIRS)
+    idx = np.arange(p_count)
+    first = np.argmax(dens, axis=1)
+    a = m[idx, first]                                          # (P, 3)
+    apart = np.linalg.norm(m - a[:, None, :], axis=2) > PAIR_SEPARATION_M
+    second = np.argmax(np.where(apart, dens, -1.0), axis=1)
+    has2 = apart[idx, second] & (dens[idx, second] > 0)
+    b = np.where(has2[:, None], m[idx, second], np.nan)
+    modes = np.stack([a, b], axis=1)                           # (P, 2, 3)
+    conf = np.zeros((p_count, 2))
+    left = np.full((p_count, 2), 0.5)
+    ok = np.isfinite(modes).all(-1)
+    if ok.any():
+        d2 = ((modes[..., None, :] - points[None, None]) ** 2).sum(-1)       # (P, 2, N)
+        d2 = np.where(ok[..., None], d2, np.inf)
+        near = d2 <= (2 * bandwidth[:, None, None]) ** 2
+        sl = (near * wl[:, None, :]).sum(-1)
+        sr = (near * wr[:, None, :]).sum(-1)
+        conf = sl + sr
+        left = np.where(conf > 0, sl / np.maximum(conf, 1e-12), 0.5)
+    push = 0.5 * (push_m[PAIRS] + push_m[PAIR_RIGHT])
+    pushed = modes * ((modes[..., 2:3] + push[:, None, None]) / modes[..., 2:3])
+    return pushed, conf, left
+
+
+_TORSO_PARTS = _labels("torso_left_upper", "torso_right_upper", "torso_left_lower",
+                       "torso_right_lower")
+
+
+def side_axis(points: np.ndarray, probs: np.ndarray, hip_center: np.ndarray,
+              shoulder_center: np.ndarray, min_points: int = 10) -> np.ndarray:
+    """(3,) unit vector towards the performer's left, from the torso's own shape: the widest
+    direction of the torso pixels across the spine (the line of the shoulders and hips),
+    whichever way round puts the chest towards the sensor (as the Kinect SDK, the tracker
+    assumes the person faces it). It does not use the forest's left/right labels, so a
+    limb the forest gave the wrong side can be put right by where it lies. nan when the
+    torso is hardly seen."""
+    up = shoulder_center - hip_center
+    n = np.linalg.norm(up)
+    torso = probs[:, list(_TORSO_PARTS)].sum(axis=1) > 0.5
+    if not np.isfinite(n) or n < 1e-6 or torso.sum() < min_points:
+        return np.full(3, np.nan)
+    up = up / n
+    c = points[torso] - points[torso].mean(axis=0)
+    c -= np.outer(c @ up, up)                                  # across the spine only
+    _, vec = np.linalg.eigh(c.T @ c)
+    side = vec[:, -1]
+    # chest (side x up) towards the sensor at the origin
+    return side if np.cross(side, up) @ -hip_center >= 0 else -side
 
 
 def _boundary_matrix(classes: int) -> np.ndarray:
@@ -138,7 +291,16 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     use = pooled >= min_prob
     w = np.where(use, pooled * area[:, None], 0.0).T           # (20 + 2B, N): P * z^2 (scaled)
     bw = np.concatenate([bandwidth, np.repeat(bandwidth[_BOUNDARY_JOINTS], 2)])
-    all_modes, _ = mean_shift(points, w, bw)
+    pw, wl, wr = pair_weights(probs, area, min_prob)
+    pair_bw = 0.5 * (bandwidth[PAIRS] + bandwidth[PAIR_RIGHT])
+    # one mean shift for the joints, the boundary parts and the pairs
+    share = np.concatenate([np.zeros(len(w)), np.ones(len(pw))])   # pairs: seeds on both limbs
+    seed_modes, seed_dens = mean_shift(points, np.concatenate([w, pw]),
+                                       np.concatenate([bw, pair_bw]), every_seed=True,
+                                       seed_share=share)
+    rows = len(w)
+    best = np.argmax(seed_dens[:rows], axis=1)
+    all_modes = seed_modes[np.arange(rows), best]
     modes = all_modes[:JOINT_COUNT].copy()
     ends = all_modes[JOINT_COUNT:].reshape(-1, 2, 3)           # (B, 2, 3)
     w = w[:JOINT_COUNT]
@@ -154,4 +316,8 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
         good = np.isfinite(line).all(axis=1) & np.isfinite(a)
         modes[_BOUNDARY_JOINTS[good]] = line[good]
     pushed = modes * ((modes[:, 2:3] + push_m[:, None]) / modes[:, 2:3])
-    return Proposals(pushed, near, modes, ends)
+    pm, pc, pl = pair_candidates(points, seed_modes[rows:], seed_dens[rows:], wl, wr, pair_bw,
+                                 push_m)
+    side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
+                     pushed[JOINT_NAMES.index("ShoulderCenter")])
+    return Proposals(pushed, near, modes, ends, pm, pc, pl, side)

@@ -2,8 +2,9 @@
 
 Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
-path-only); `proposals.propose` turns the part probabilities into joint proposals; the
-`SkeletonFit` assembles the skeleton with its tracking states; the SDK's joint filter
+path-only); `proposals.propose` turns the part probabilities into joint proposals;
+`fit.resolve_sides` puts the limbs' left and right right by where they lie across the torso;
+the `SkeletonFit` assembles the skeleton with its tracking states; the SDK's joint filter
 smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
 SDK tracked skeletons on 320x240 depth.
 """
@@ -19,9 +20,9 @@ from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, TrackingState
 from .features import person_depth, pixel_points
-from .fit import SkeletonFit
+from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
-from .proposals import propose
+from .proposals import PAIR_RIGHT, PAIRS, propose
 from .segmentation import Segmenter
 from .smoothing import PRESETS, JointFilter, SmoothParameters
 
@@ -109,7 +110,10 @@ class Tracker:
         points, probs, step = self.classify(d, mask)
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
-        positions, states = self.fit.update(props.positions, props.confidence)
+        sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,
+                                    props.pair_conf, props.pair_left, props.side, PAIRS,
+                                    PAIR_RIGHT)
+        positions, states = self.fit.update(sided, conf)
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

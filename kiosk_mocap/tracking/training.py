@@ -9,10 +9,11 @@ on them. scikit-learn grows the trees (bootstrap samples, a random subset of the
 every node, as a randomized forest does); they are converted to the numpy `Forest`, which is
 all the tracker needs at run time.
 
-The depth push-in of each joint is learned on the same frames: the mean-shift mode of the
-joint's true parts (as `proposals.propose` finds it) against the true joint depth, median over
-frames; so is the share along the line between their two parts' modes at which the
-boundary joints (the hips) lie.
+The depth push-in of each joint is learned on the first `offset_frames` of the same frames:
+the mean-shift mode of the joint's true parts (as `proposals.propose` finds it) against the
+true joint depth, median over frames; so is the share along the line between their two
+parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie. `relearn_offsets`
+learns them again alone (same frames, no forest) after a change to the proposals.
 
 scikit-learn is imported here only, inside `train`, and is needed for training only.
 Everything is drawn from one seed, so a model is reproduced by training again with the same
@@ -56,6 +57,8 @@ class TrainOptions:
     distance: tuple[float, float] = (1.3, 4.0)
     heading_deg: float = 80.0       # headings drawn from +-heading_deg
     noise_share: float = 0.85
+    offset_frames: int = 2000       # the first this many frames also learn the proposals'
+                                    # push-in and blend shares (medians: a few thousand do)
 
 
 @dataclass
@@ -167,6 +170,31 @@ def sample_pixels(frame: TrainingFrame, count: int, rng: np.random.Generator
     return rows[pick], cols[pick]
 
 
+def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOptions,
+                    progress: Callable[[str], None] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The (blend, push) `train` learns with these motions, options and seed, without
+    growing the forest: the same frames are rendered and the same pixels drawn (so the
+    random stream is the same), but no features are computed. For a change to the
+    proposals that leaves the forest as it is; a model whose offsets were relearned this
+    way is the model `train` gives with the same arguments."""
+    say = progress or (lambda text: None)
+    motions = load_motions(motion_paths)
+    rng = np.random.default_rng(options.seed)
+    frames = training_frames(motions, options, rng)
+    truths, modes, ends = [], [], []
+    for i in range(min(options.frames, options.offset_frames)):
+        fr = next(frames)
+        sample_pixels(fr, options.pixels_per_frame, rng)          # keeps the stream in step
+        m, e = true_modes(fr, DEFAULT_BANDWIDTH)
+        truths.append(fr.joints)
+        modes.append(m)
+        ends.append(e)
+        if (i + 1) % 500 == 0:
+            say(f"{i + 1} frames for the offsets")
+    return learn_offsets(np.array(truths), np.array(modes), np.array(ends))
+
+
 def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
           progress: Callable[[str], None] | None = None) -> TrackerModel:
     try:
@@ -179,22 +207,28 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
     motions = load_motions(motion_paths)
     rng = np.random.default_rng(options.seed)
     pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
-    xs, ys, truths, modes, ends = [], [], [], [], []
+    # one preallocated (pixels x pool) float32 table, filled frame by frame: concatenating
+    # per-frame blocks would hold the whole table twice (millions of pixels x the pool)
+    x = np.empty((options.frames * options.pixels_per_frame, options.pool), np.float32)
+    y = np.empty(len(x), np.int64)
+    filled = 0
+    truths, modes, ends = [], [], []
     frames = training_frames(motions, options, rng)
     for i in range(options.frames):
         fr = next(frames)
         rows, cols = sample_pixels(fr, options.pixels_per_frame, rng)
         depth_m = person_depth(fr.depth_mm, fr.mask)
-        xs.append(feature_matrix(depth_m, rows, cols, pool, fr.focal))
-        ys.append(fr.part[rows, cols])
-        m, e = true_modes(fr, DEFAULT_BANDWIDTH)
-        truths.append(fr.joints)
-        modes.append(m)
-        ends.append(e)
+        x[filled:filled + len(rows)] = feature_matrix(depth_m, rows, cols, pool, fr.focal)
+        y[filled:filled + len(rows)] = fr.part[rows, cols]
+        filled += len(rows)
+        if i < options.offset_frames:
+            m, e = true_modes(fr, DEFAULT_BANDWIDTH)
+            truths.append(fr.joints)
+            modes.append(m)
+            ends.append(e)
         if (i + 1) % 100 == 0:
             say(f"{i + 1}/{options.frames} frames rendered ({time.perf_counter() - started:.0f} s)")
-    x = np.concatenate(xs)
-    y = np.concatenate(ys).astype(np.int64)
+    x, y = x[:filled], y[:filled]
     render_s = time.perf_counter() - started
     say(f"training {options.trees} trees on {len(y)} pixels x {options.pool} features")
     rf = RandomForestClassifier(n_estimators=options.trees, max_depth=options.depth,

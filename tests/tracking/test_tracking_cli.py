@@ -40,6 +40,13 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     assert ma.forest.trees == 2 and ma.forest.depth <= 8
     assert ma.meta["trained_on"] == ["cmu_01_02.bvh"]
     assert np.isfinite(ma.push_m).all() and (np.abs(ma.push_m) < 0.2).all()
+    # the proposals' offsets relearned alone (same frames, no forest) are the same
+    from kiosk_mocap.tracking.training import TrainOptions, relearn_offsets
+    opts = TrainOptions(**{k: tuple(v) if isinstance(v, list) else v
+                           for k, v in ma.meta["options"].items()})
+    blend, push = relearn_offsets([TRAIN], opts)
+    np.testing.assert_array_equal(push, ma.push_m)
+    np.testing.assert_array_equal(blend, ma.blend)
     # the run-time tracker loads and runs a model without importing scikit-learn
     code = ("import sys, numpy as np\n"
             "from kiosk_mocap.tracking.model import TrackerModel\n"

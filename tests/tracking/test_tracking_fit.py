@@ -8,10 +8,11 @@ import pytest
 from kiosk_mocap.body.camera import kinect_intrinsics
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.skeleton import JOINT_INDEX, MIRROR, PARENTS, TrackingState
-from kiosk_mocap.tracking.fit import SkeletonFit
+from kiosk_mocap.tracking.fit import DERIVED, SkeletonFit
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
+SEEN = np.setdiff1d(np.arange(20), DERIVED)     # joints that may be reported Tracked
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +37,8 @@ def test_confident_proposals_are_tracked_and_kept(walk):
     fit = _fit()
     for k in range(15):
         pos, st = fit.update(walk[k], np.full(20, 0.01))
-        assert (st == T).all()
+        # reported Tracked once two frames before predict the place; the hips never
+        assert (st[SEEN] == (T if k >= 2 else I)).all() and (st[DERIVED] == I).all()
         np.testing.assert_allclose(pos, walk[k])
     learned = np.median([_bones(walk[k]) for k in range(15)], axis=0)
     np.testing.assert_allclose(fit.lengths[1:], learned, rtol=1e-9)
@@ -56,7 +58,7 @@ def test_missing_joint_is_inferred_from_the_previous_frame(walk):
     conf = np.full(20, 0.01)
     conf[h] = 0.0
     pos, st = fit.update(prop, conf)
-    assert st[h] == I and (st[np.arange(20) != h] == T).all()
+    assert st[h] == I and (st[SEEN[SEEN != h]] == T).all()
     # the previous offset to the wrist, at the learned length
     off = walk[9][h] - walk[9][w]
     expect = walk[10][w] + off / np.linalg.norm(off) * fit.lengths[h]
@@ -119,3 +121,75 @@ def test_no_proposals_no_history_is_not_tracked():
     fit = _fit()
     pos, st = fit.update(np.full((20, 3), np.nan), np.zeros(20))
     assert (st == N).all()
+
+
+def test_reported_tracked_needs_support_a_predictable_place_and_its_bone_length(walk):
+    fit = _fit()
+    for k in range(16):
+        fit.update(walk[k], np.full(20, 0.01))
+    hd, k_, h = JOINT_INDEX["Head"], JOINT_INDEX["KneeRight"], JOINT_INDEX["HandLeft"]
+    prop = walk[16].copy()
+    prop[hd] += [0.09, 0.0, 0.0]      # 9 cm off where it was heading: the neck still fits
+    conf = np.full(20, 0.01)
+    conf[k_] = 0.002                  # thin support: enough for the fit, not to report
+    w = JOINT_INDEX["WristLeft"]
+    along = (walk[16][h] - walk[16][w]) / np.linalg.norm(walk[16][h] - walk[16][w])
+    prop[h] += 0.4 * fit.lengths[h] * along      # the hand 40 % too far from the wrist
+    pos, st = fit.update(prop, conf)
+    assert st[hd] == I and st[k_] == I and st[h] == I
+    np.testing.assert_allclose(pos[[hd, k_, h]], prop[[hd, k_, h]])   # the same positions
+    others = np.setdiff1d(SEEN, [hd, k_, h])
+    assert (st[others] == T).all()
+    # the fit itself still counted them seen: the next good frame reports the knee again
+    pos, st = fit.update(walk[17], np.full(20, 0.01))
+    assert st[k_] == T
+
+
+def _pairs():
+    from kiosk_mocap.tracking.proposals import PAIR_RIGHT, PAIRS
+    return PAIRS, PAIR_RIGHT
+
+
+def test_sides_are_put_right_by_where_the_limbs_lie(walk):
+    from kiosk_mocap.tracking.fit import resolve_sides
+    pairs, right = _pairs()
+    truth = walk[30]
+    left_dir = np.array([-1.0, 0.0, 0.0])        # facing the sensor: their left is at -X
+    prop = truth.copy()
+    prop[pairs], prop[right] = truth[right], truth[pairs]       # every limb swapped
+    conf = np.linspace(0.01, 0.02, 20)
+    none = np.full((len(pairs), 2, 3), np.nan)
+    half = np.full((len(pairs), 2), 0.5)
+    pos, c = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)), half, left_dir,
+                           pairs, right)
+    across = (truth[pairs] - truth[right]) @ left_dir
+    clear = across > 0.05 + 1e-9                 # apart across the body by more than the margin
+    clear &= np.linalg.norm(truth[pairs] - truth[right], axis=1) > 0.12
+    assert clear.sum() >= 3
+    np.testing.assert_allclose(pos[pairs[clear]], truth[pairs[clear]])
+    np.testing.assert_allclose(pos[right[clear]], truth[right[clear]])
+    np.testing.assert_allclose(c[pairs[clear]], conf[right[clear]])   # the support goes along
+    np.testing.assert_allclose(pos[pairs[~clear]], prop[pairs[~clear]])   # within it: kept
+    # no side axis: nothing changes
+    pos2, _ = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)), half,
+                            np.full(3, np.nan), pairs, right)
+    np.testing.assert_array_equal(pos2, prop)
+
+
+def test_both_sides_on_one_limb_take_the_side_blind_modes(walk):
+    from kiosk_mocap.tracking.fit import resolve_sides
+    pairs, right = _pairs()
+    truth = walk[30]
+    k = list(pairs).index(JOINT_INDEX["ShoulderLeft"])
+    l, r = pairs[k], right[k]
+    prop = truth.copy()
+    prop[l] = prop[r] = truth[r]                 # both shoulders' labels on the right one
+    modes = np.full((len(pairs), 2, 3), np.nan)
+    modes[k] = [truth[r], truth[l]]              # the pooled modes found both shoulders
+    pconf = np.zeros((len(pairs), 2))
+    pconf[k] = [0.004, 0.003]
+    share = np.full((len(pairs), 2), 0.5)
+    pos, c = resolve_sides(prop, np.full(20, 0.01), modes, pconf, share,
+                           np.array([-1.0, 0.0, 0.0]), pairs, right)
+    np.testing.assert_allclose(pos[[l, r]], truth[[l, r]])
+    np.testing.assert_allclose(c[[l, r]], [0.003, 0.004])

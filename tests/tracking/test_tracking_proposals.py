@@ -5,7 +5,7 @@ import pytest
 
 from kiosk_mocap.body.parts import JOINT_PART_LABELS, PART
 from kiosk_mocap.skeleton import JOINT_INDEX
-from kiosk_mocap.tracking.proposals import mean_shift, pooling_matrix, propose
+from kiosk_mocap.tracking.proposals import PAIRS, mean_shift, pooling_matrix, propose, side_axis
 
 
 def _blob(rng, centre, n, sigma=0.02):
@@ -92,3 +92,47 @@ def test_push_in_along_the_ray_and_probability_threshold():
     assert q[2] == pytest.approx(s[2] + 0.1)
     np.testing.assert_allclose(q / q[2], s / s[2])          # same ray
     assert np.isnan(p.positions[JOINT_INDEX["KneeLeft"]]).all()
+
+
+def test_every_seed_finds_both_blobs_and_pair_candidates_split_them():
+    rng = np.random.default_rng(3)
+    a = _blob(rng, [-0.2, 0.0, 2.0], 80)         # two elbows 40 cm apart, both labelled
+    b = _blob(rng, [0.2, 0.0, 2.0], 50)          # "right" by the forest
+    pts = np.concatenate([a, b])
+    modes, dens = mean_shift(pts, np.ones((1, len(pts))), np.array([0.06]), seeds=4,
+                             iterations=20, every_seed=True, seed_share=1.0)
+    near_a = np.linalg.norm(modes[0] - a.mean(0), axis=1) < 0.03
+    near_b = np.linalg.norm(modes[0] - b.mean(0), axis=1) < 0.03
+    assert near_a.any() and near_b.any()         # the seeds did not all start on one blob
+    probs = np.zeros((len(pts), 32), np.float32)
+    probs[:, PART["elbow_right"]] = 1.0
+    p = propose(pts, probs, 285.0, 1, np.zeros(20))
+    k = list(PAIRS).index(JOINT_INDEX["ElbowLeft"])
+    got = p.pair_modes[k]
+    assert np.isfinite(got).all()
+    found = sorted(got[:, 0])
+    assert found[0] == pytest.approx(-0.2, abs=0.02) and found[1] == pytest.approx(0.2, abs=0.02)
+    assert (p.pair_left[k] == 0.0).all()         # the forest gave neither to the left
+    assert p.pair_conf[k].min() > 0
+
+
+def _torso(rng, yaw_deg, centre=(0.1, 0.0, 2.5)):
+    """Points of a 36 x 50 cm torso front facing the sensor, turned by yaw (to its left)."""
+    w = rng.uniform(-0.18, 0.18, 600)
+    h = rng.uniform(-0.25, 0.25, 600)
+    t = np.radians(yaw_deg)
+    left = np.array([-np.cos(t), 0.0, -np.sin(t)])   # the performer's left, camera space
+    return np.asarray(centre) + w[:, None] * left + h[:, None] * [0.0, 1.0, 0.0], left
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0, -45.0])
+def test_side_axis_from_the_torso_shape(yaw):
+    rng = np.random.default_rng(4)
+    pts, left = _torso(rng, yaw)
+    probs = np.zeros((len(pts), 32), np.float32)
+    # labels on the wrong sides do not matter: the axis comes from the shape
+    probs[:, PART["torso_right_upper"]] = 1.0
+    hip, shoulder = np.array([0.1, -0.25, 2.6]), np.array([0.1, 0.25, 2.6])
+    s = side_axis(pts, probs, hip, shoulder)
+    assert s @ left > 0.98
+    assert np.isnan(side_axis(pts[:5], probs[:5], hip, shoulder)).all()
