@@ -544,11 +544,12 @@ class VirtualKinect:
 
 
 class _Transfer:
-    __slots__ = ("packets", "size")
+    __slots__ = ("packets", "size", "ready_mf")
 
     def __init__(self, size: int):
         self.size = size
         self.packets: list[IsoPacket] = []
+        self.ready_mf = 0            # the first microframe it can take (after resubmission)
 
 
 class _VirtualIsoStream(IsoStream):
@@ -586,21 +587,23 @@ class _VirtualIsoStream(IsoStream):
             with k.lock:
                 if not k.connected:
                     break
-                # At most one queue's worth of microframes per pass, so completed transfers
-                # reach the host even while a slow frame source keeps the clock ahead of us.
-                target = min(int((time.monotonic() - t0) * P.MICROFRAMES_PER_SECOND),
-                             mf + per_loop) if k.realtime else mf + per_loop
+                target = int((time.monotonic() - t0) * P.MICROFRAMES_PER_SECOND) \
+                    if k.realtime else mf + per_loop
                 stalled = time.monotonic() < k._stall_until
                 while mf < target and not stalled:
                     pkt = k._microframe(mf, self._state)
                     mf += 1
-                    if self.queued:
+                    if self.queued and self.queued[0].ready_mf < mf:
                         t = self.queued[0]
                         if len(pkt.data) > self.packet_size:     # babble: the slot overflows
                             pkt = IsoPacket(ISO_STATUS_ERROR, b"")
                         t.packets.append(pkt)
                         if len(t.packets) == t.size:
+                            # Handed to the host at once, as libusb calls back per transfer:
+                            # a slow frame source that keeps the clock ahead of us must not
+                            # hold completed transfers back (and starve the host) meanwhile.
                             completed.append(self.queued.popleft())
+                            break
                     elif pkt.data:
                         k.stats.packets_unqueued += 1
                     if self._state.pop("unplug", False):
@@ -610,18 +613,25 @@ class _VirtualIsoStream(IsoStream):
                     and k.stats.frames_sent >= k.faults.unplug_after_frames)
                 if stalled and not k.realtime:
                     t0 = time.monotonic() - mf / P.MICROFRAMES_PER_SECOND
+                idle = stalled or (k.realtime and mf >= target)
             for t in completed:
                 if self._stop.is_set():
                     break
+                handed = time.monotonic()
                 try:
                     self.on_packets(t.packets)
                 finally:
                     t.packets = []
-                    self.queued.append(t)          # resubmitted
+                    # Resubmitted once the host is done with it: in real time the microframes
+                    # of the host's work find no room in this transfer (the next queued one
+                    # takes them, if there is one), as on a real bus.
+                    if k.realtime:
+                        t.ready_mf = mf + int((time.monotonic() - handed) * P.MICROFRAMES_PER_SECOND)
+                    self.queued.append(t)
             if unplug_now:
                 k.faults.unplug_after_frames = None
                 k.unplug()
-            if k.realtime or stalled:
+            if idle:                               # nothing due yet
                 time.sleep(0.001)
         if not k.connected and not self._stop.is_set():
             self.on_error(DeviceGone("the Kinect was unplugged while streaming depth",
