@@ -53,7 +53,7 @@ def add_parser(subparsers, name):
                    help=f"thesis: every joint this close ends the transition "
                         f"(default {tr.THESIS_TOLERANCE:g} m), at most {tr.THESIS_MAX_FRAMES} frames")
     p.add_argument("--keep-ends", action="store_true",
-                   help="keep every frame at the seams (default: frames at a seam where the "
+                   help="keep every frame at the seams (default but for thesis: frames at a seam where the "
                         "sensor had lost the person, nobody seen or a torso bone more than "
                         f"{tr.LOST_TRACK_TOLERANCE * 100:.0f}%% off its length in the take, are left out)")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")

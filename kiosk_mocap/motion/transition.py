@@ -27,8 +27,8 @@ or first frames of a take show a collapsed or stretched skeleton, or nobody at a
 transition anchored on such a pose swings the body through it. So frames at the end of a take
 before a seam, and at the start of one after a seam, are left out while no joint is seen or a
 torso bone (spine, neck, shoulders, hips) is more than LOST_TRACK_TOLERANCE off its median
-length in that take (at least one frame always stays). keep_ends=True keeps them; the ranges
-say which frames were used and how many were left out.
+length in that take (at least one frame always stays). keep_ends=True, and the thesis
+method, keep them; the ranges say which frames were used and how many were left out.
 
 Alignment (every method but thesis, unless align=False): the next take is turned about the
 vertical and moved along the floor as a rigid whole so its first pose lies as close as possible
@@ -300,6 +300,7 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
     names = list(names) if names is not None else [f"take {i + 1}" for i in range(len(takes))]
     layout = _check(takes, names, method)
     align = align and method != "thesis"
+    keep_ends = keep_ends or method == "thesis"      # the thesis played its takes as they were
     # (first, stop) of the frames of each take that are used: lost-track ends at seams left out.
     used = []
     for index, take in enumerate(takes):
