@@ -401,7 +401,7 @@ class Segmenter:
         behind_share = np.bincount(l, weights=behind, minlength=n + 1) / np.maximum(count, 1)
         pieces = [int(k) for k in np.argsort(-count[1:]) + 1
                   if not owner[k] and area[k] >= c.min_piece_m2]
-        contact = self._background_contact(d, lab, idx, l, n, box, w) if pieces else None
+        contact = self._background_contact(d, lab, idx, l, n, box, w, pieces) if pieces else None
         fresh = []
         for comp in pieces:
             if behind_share[comp] > 0.5 and contact[comp] > c.background_contact:
@@ -516,17 +516,20 @@ class Segmenter:
         _, (iv, iu) = ndimage.distance_transform_edt(unseeded, return_indices=True)
         return grid[iv, iu][v - v0, u - u0]
 
-    def _background_contact(self, d, lab, idx, l, n, box, w) -> np.ndarray:
-        """Per component: the fraction of its outline that continues the background around it
-        (a neighbour that is not a candidate, has a reading, and a similar depth)."""
+    def _background_contact(self, d, lab, idx, l, n, box, w, comps) -> np.ndarray:
+        """Per component of `comps` (0 for the others): the fraction of its outline that
+        continues the background around it (a neighbour that is not a candidate, has a
+        reading, and a similar depth)."""
         H, W = self.shape
         full = self._flat(idx, box, w)
+        cand_flat = np.zeros(H * W, dtype=bool)
+        cand_flat[full] = True
+        mine = np.isin(l, comps)            # the outlines asked for; the rest are not walked
+        full, l = full[mine], l[mine]
         fu, fv = full % W, full // W
         df = d.ravel()
         z = df[full].astype(np.int32)
         thr = z // self.config.jump_div + self.config.jump_mm
-        cand_flat = np.zeros(H * W, dtype=bool)
-        cand_flat[full] = True
         outline = np.zeros(n + 1)
         contact = np.zeros(n + 1)
         for du, dv, ok in ((1, 0, fu < W - 1), (-1, 0, fu > 0), (0, 1, fv < H - 1),
@@ -602,17 +605,17 @@ class Segmenter:
         """The player (among components owned so far) with a point within attach_m of this
         piece in 3D, the nearest if several; 0 if none. Samples keep it cheap."""
         i = self.intrinsics
-        mine = np.flatnonzero(np.isin(l, comp))
+        mine = np.flatnonzero(l == comp if np.isscalar(comp) else np.isin(l, comp))
         if mine.size > 64:
             mine = mine[:: mine.size // 64]
-        pix_owner = owner[l]
         u0, u1 = uu[mine].min(), uu[mine].max()
         v0, v1 = vv[mine].min(), vv[mine].max()
         z = dd[mine].mean() / 1000.0
         mu = self.config.attach_m * i.fx / z
         mv = self.config.attach_m * i.fy / z
-        near = np.flatnonzero((pix_owner > 0) & (uu > u0 - mu) & (uu < u1 + mu)
-                              & (vv > v0 - mv) & (vv < v1 + mv))
+        # the box around the piece first, then who owns what in it (most pixels are outside)
+        near = np.flatnonzero((uu > u0 - mu) & (uu < u1 + mu) & (vv > v0 - mv) & (vv < v1 + mv))
+        near = near[owner[l[near]] > 0]
         if near.size == 0:
             return 0
         if near.size > 800:
@@ -625,7 +628,7 @@ class Segmenter:
         a, b = xyz(mine), xyz(near)
         dist = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)).min(axis=0)
         k = int(np.argmin(dist))
-        return int(pix_owner[near[k]]) if dist[k] < self.config.attach_m else 0
+        return int(owner[l[near[k]]]) if dist[k] < self.config.attach_m else 0
 
     def _new_index(self, owner) -> int | None:
         used = set(self.players) | set(int(o) for o in owner if o)
