@@ -129,38 +129,33 @@ def angular_velocity(q_from: np.ndarray, q_to: np.ndarray, seconds) -> np.ndarra
     return relative_rotvec(q_from, q_to) / np.asarray(seconds, dtype=np.float64)[..., None]
 
 
-def sample_angular_velocities(times: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Body-frame angular velocity (N, ..., 3) at each sample of a rotation track q (N, ..., 4)
-    sampled at `times`: the turns to both neighbours over the time between them (central
-    differences; one-sided at the ends). The turn from q[k-1] to q[k] is the same rotation
-    vector in the frames of both, so the two halves add."""
+def _central_rates(times: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Rates (N, ...) at each of N samples from the steps (N-1, ...) between neighbours: the
+    two steps around a sample over the time they span (central differences), one step at the
+    ends; 0 where no time passes."""
     n = len(times)
-    if n < 2:
-        return np.zeros(q.shape[:-1] + (3,))
-    steps = relative_rotvec(q[:-1], q[1:])            # (N-1, ..., 3)
-    dt = np.diff(times).reshape((n - 1,) + (1,) * (q.ndim - 1))
-    w = np.empty(q.shape[:-1] + (3,))
+    dt = np.diff(times).reshape((n - 1,) + (1,) * (steps.ndim - 1))
+    rate = np.empty((n,) + steps.shape[1:])
     safe = np.where(dt > 0, dt, 1.0)
-    w[0] = np.where(dt[0] > 0, steps[0] / safe[0], 0.0)
-    w[-1] = np.where(dt[-1] > 0, steps[-1] / safe[-1], 0.0)
+    rate[0] = np.where(dt[0] > 0, steps[0] / safe[0], 0.0)
+    rate[-1] = np.where(dt[-1] > 0, steps[-1] / safe[-1], 0.0)
     if n > 2:
         span = dt[:-1] + dt[1:]
-        w[1:-1] = np.where(span > 0, (steps[:-1] + steps[1:]) / np.where(span > 0, span, 1.0), 0.0)
-    return w
+        rate[1:-1] = np.where(span > 0, (steps[:-1] + steps[1:]) / np.where(span > 0, span, 1.0), 0.0)
+    return rate
+
+
+def sample_angular_velocities(times: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Body-frame angular velocity (N, ..., 3) at each sample of a rotation track q (N, ..., 4)
+    sampled at `times`, by central differences of the turns between neighbours. The turn from
+    q[k-1] to q[k] is the same rotation vector in the frames of both, so the two halves add."""
+    if len(times) < 2:
+        return np.zeros(q.shape[:-1] + (3,))
+    return _central_rates(times, relative_rotvec(q[:-1], q[1:]))
 
 
 def sample_velocities(times: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Velocity (N, ..., 3) of a point track by central differences (one-sided at the ends)."""
-    n = len(times)
-    if n < 2:
+    if len(times) < 2:
         return np.zeros_like(p)
-    dt = np.diff(times).reshape((n - 1,) + (1,) * (p.ndim - 1))
-    steps = np.diff(p, axis=0)
-    v = np.empty_like(p)
-    safe = np.where(dt > 0, dt, 1.0)
-    v[0] = np.where(dt[0] > 0, steps[0] / safe[0], 0.0)
-    v[-1] = np.where(dt[-1] > 0, steps[-1] / safe[-1], 0.0)
-    if n > 2:
-        span = dt[:-1] + dt[1:]
-        v[1:-1] = np.where(span > 0, (steps[:-1] + steps[1:]) / np.where(span > 0, span, 1.0), 0.0)
-    return v
+    return _central_rates(times, np.diff(p, axis=0))
