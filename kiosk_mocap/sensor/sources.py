@@ -168,4 +168,7 @@ class RenderedAhead:
                 yield item
         finally:
             stop.set()
-            worker.join(timeout=2.0)
+            # An abandoned generator is closed by whichever thread the garbage collector runs
+            # in, the worker's own included; it stops by itself once `stop` is set.
+            if threading.current_thread() is not worker:
+                worker.join(timeout=2.0)
