@@ -24,18 +24,36 @@ def person_depth(depth_mm: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.where(ok, d, BACKGROUND_M).astype(np.float32)
 
 
-def probe(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray, d: np.ndarray,
-          offset: np.ndarray, focal: float) -> np.ndarray:
-    """Depth at x + offset / d(x) for pixels (rows, cols) with depths d; offset (N, 2) as
-    (du, dv) in pixel metres at unit focal length. Off the image: BACKGROUND_M."""
-    h, w = depth_m.shape
-    scale = np.float32(focal) / d
+def flat_image(depth_m: np.ndarray) -> np.ndarray:
+    """The image as one row with BACKGROUND_M appended: index h * w is "off the image"."""
+    return np.append(np.asarray(depth_m, dtype=np.float32).ravel(), BACKGROUND_M)
+
+
+def probe(flat: np.ndarray, shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray,
+          scale: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Depth at x + offset / d(x) for pixels (rows, cols), scale = focal / d(x) (float32);
+    offset (N, 2) as (du, dv) in pixel metres at unit focal length; flat from `flat_image`.
+    Off the image: BACKGROUND_M."""
+    h, w = shape
     pr = rows + np.rint(offset[:, 1] * scale).astype(np.int64)
     pc = cols + np.rint(offset[:, 0] * scale).astype(np.int64)
-    inside = (pr >= 0) & (pr < h) & (pc >= 0) & (pc < w)
-    out = np.full(rows.shape, BACKGROUND_M, dtype=np.float32)
-    out[inside] = depth_m[pr[inside], pc[inside]]
-    return out
+    # negative indices wrap to huge unsigned ones: one comparison per axis
+    inside = (pr.astype(np.uint64) < h) & (pc.astype(np.uint64) < w)
+    return flat[np.where(inside, pr * w + pc, h * w)]
+
+
+def probe_features(flat: np.ndarray, shape: tuple[int, int], rows: np.ndarray,
+                   cols: np.ndarray, scale: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """One feature per pixel, offsets (N, 4) = (u_x, u_y, v_x, v_y): the arithmetic every
+    feature goes through (training, `depth_features` and the forest's path walk)."""
+    return probe(flat, shape, rows, cols, scale, offsets[:, 0:2]) - \
+        probe(flat, shape, rows, cols, scale, offsets[:, 2:4])
+
+
+def pixel_scale(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                focal: float) -> np.ndarray:
+    """focal / d(x) per pixel, float32: pixels per pixel metre at each pixel's depth."""
+    return np.float32(focal) / depth_m[rows, cols]
 
 
 def depth_features(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
@@ -43,10 +61,9 @@ def depth_features(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
     """One feature per pixel: offsets (N, 4) = (u_x, u_y, v_x, v_y), one row per pixel."""
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
-    offsets = np.asarray(offsets, dtype=np.float32)
-    d = depth_m[rows, cols]
-    return probe(depth_m, rows, cols, d, offsets[:, 0:2], focal) - \
-        probe(depth_m, rows, cols, d, offsets[:, 2:4], focal)
+    return probe_features(flat_image(depth_m), depth_m.shape, rows, cols,
+                          pixel_scale(depth_m, rows, cols, focal),
+                          np.asarray(offsets, dtype=np.float32))
 
 
 def feature_matrix(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
@@ -54,18 +71,16 @@ def feature_matrix(depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
     """(N, F) every feature of the pool (F, 4) on every pixel: for training only (inference
     evaluates only the features on each pixel's path, `forest.Forest.predict`). The same
     arithmetic as `depth_features`, so a tree trained on it sees the same numbers."""
-    rows = np.asarray(rows, dtype=np.int64)[:, None]
-    cols = np.asarray(cols, dtype=np.int64)[:, None]
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
     pool = np.asarray(pool, dtype=np.float32)
-    d = depth_m[rows, cols]                                    # (N, 1)
     shape = (rows.shape[0], pool.shape[0])
-    r = np.broadcast_to(rows, shape).ravel()
-    c = np.broadcast_to(cols, shape).ravel()
-    dd = np.broadcast_to(d, shape).ravel()
-    a = np.broadcast_to(pool[None, :, 0:2], shape + (2,)).reshape(-1, 2)
-    b = np.broadcast_to(pool[None, :, 2:4], shape + (2,)).reshape(-1, 2)
-    out = probe(depth_m, r, c, dd, a, focal) - probe(depth_m, r, c, dd, b, focal)
-    return out.reshape(shape)
+    scale = pixel_scale(depth_m, rows, cols, focal)
+    r = np.broadcast_to(rows[:, None], shape).ravel()
+    c = np.broadcast_to(cols[:, None], shape).ravel()
+    sc = np.broadcast_to(scale[:, None], shape).ravel()
+    off = np.broadcast_to(pool[None], shape + (4,)).reshape(-1, 4)
+    return probe_features(flat_image(depth_m), depth_m.shape, r, c, sc, off).reshape(shape)
 
 
 def random_pool(count: int, rng: np.random.Generator, reach: float = 0.5) -> np.ndarray:

@@ -13,10 +13,11 @@ the features off its path, and no (pixels x pool) matrix is ever made.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
-from .features import depth_features
+from .features import flat_image, pixel_scale, probe_features
 
 FORMAT = "kiosk-mocap tracker model 1"
 
@@ -42,6 +43,23 @@ class Forest:
     def trees(self) -> int:
         return len(self.roots)
 
+    @cached_property
+    def node_table(self) -> np.ndarray:
+        """(nodes, 8) float32, everything a walker needs at a node in one 32-byte row (one
+        memory fetch per node visited, where separate arrays cost one each): the offset pair
+        u_x, u_y, v_x, v_y; the threshold; and, as int32 bits, left, right and the feature
+        (-1 at a leaf). The threshold is the largest float32 not above scikit-learn's
+        float64 one, so `f <= threshold` decides every float32 feature as sklearn does."""
+        t = np.zeros((len(self.feature), 8), np.float32)
+        t[:, :4] = self.pool[np.maximum(self.feature, 0)]
+        thr = self.threshold.astype(np.float32)
+        over = thr.astype(np.float64) > self.threshold
+        thr[over] = np.nextafter(thr[over], np.float32(-np.inf))
+        t[:, 4] = thr
+        bits = t.view(np.int32)
+        bits[:, 5], bits[:, 6], bits[:, 7] = self.left, self.right, self.feature
+        return t
+
     def leaves(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                focal: float) -> np.ndarray:
         """(trees, N) the leaf node each pixel reaches in each tree, evaluating only the
@@ -49,19 +67,27 @@ class Forest:
         rows = np.asarray(rows, dtype=np.int64)
         cols = np.asarray(cols, dtype=np.int64)
         n = len(rows)
+        flat = flat_image(depth_m)
+        table = self.node_table
         node = np.repeat(self.roots.astype(np.int64), n)       # (trees * n,)
+        # the walkers still inside a tree, with what they carry down, compacted level by level
+        at = np.arange(len(node))
+        nd = node.copy()
         r = np.tile(rows, self.trees)
         c = np.tile(cols, self.trees)
-        active = np.flatnonzero(self.feature[node] >= 0)
-        while active.size:
-            nd = node[active]
-            feat = self.feature[nd]
-            f = depth_features(depth_m, r[active], c[active], self.pool[feat], focal)
-            go_left = f <= self.threshold[nd]
-            nxt = np.where(go_left, self.left[nd], self.right[nd])
-            node[active] = nxt
-            active = active[self.feature[nxt] >= 0]
-        return node.reshape(self.trees, n)
+        s = np.tile(pixel_scale(depth_m, rows, cols, focal), self.trees)
+        while True:
+            row = table[nd]
+            split = row[:, 7].view(np.int32) >= 0
+            if not split.all():
+                at, nd, r, c, s, row = at[split], nd[split], r[split], c[split], s[split], \
+                    row[split]
+            if not at.size:
+                return node.reshape(self.trees, n)
+            f = probe_features(flat, depth_m.shape, r, c, s, row[:, :4])
+            child = row[:, 5:7].view(np.int32)
+            nd = np.where(f <= row[:, 4], child[:, 0], child[:, 1])
+            node[at] = nd
 
     def predict(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                 focal: float) -> np.ndarray:
@@ -109,15 +135,16 @@ def _check(f: Forest) -> None:
         raise ValueError("a root outside the tree")
 
 
-def forest_from_sklearn(estimators, classes: np.ndarray, n_classes: int, pool: np.ndarray,
+def forest_from_sklearn(estimators, classes, n_classes: int, pool: np.ndarray,
                         meta: dict | None = None) -> Forest:
-    """Convert fitted sklearn DecisionTreeClassifiers (classes: the labels of their columns)
-    into a Forest with `n_classes` columns (label k in column k)."""
+    """Convert fitted sklearn DecisionTreeClassifiers (classes: for each, the labels of its
+    columns, as a tree grown alone knows only the labels it saw) into a Forest with
+    `n_classes` columns (label k in column k)."""
     feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
     base = 0
     leaves = 0
     depth = 0
-    for est in estimators:
+    for est, labels in zip(estimators, classes):
         t = est.tree_
         is_leaf = t.children_left < 0
         feature.append(np.where(is_leaf, -1, t.feature).astype(np.int32))
@@ -131,7 +158,7 @@ def forest_from_sklearn(estimators, classes: np.ndarray, n_classes: int, pool: n
         v = t.value[k, 0, :].astype(np.float64)
         v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-12)
         full = np.zeros((len(k), n_classes), np.float32)
-        full[:, np.asarray(classes, dtype=np.int64)] = v
+        full[:, np.asarray(labels, dtype=np.int64)] = v
         probs.append(full)
         roots.append(base)
         base += t.node_count

@@ -80,10 +80,14 @@ def _fitted(rng, trees=3, depth=12):
     return rf, dm, rows, cols, x, pool
 
 
+def trees_of(rf):
+    return len(rf.estimators_)
+
+
 def test_path_only_inference_equals_sklearn():
     rng = np.random.default_rng(2)
     rf, dm, rows, cols, x, pool = _fitted(rng)
-    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool)
+    forest = forest_from_sklearn(rf.estimators_, [rf.classes_] * trees_of(rf), 32, pool)
     ours = forest.predict(dm, rows, cols, 100.0)
     theirs = rf.predict_proba(x)
     assert ours.shape == (len(rows), 32)
@@ -98,14 +102,14 @@ def test_path_only_inference_equals_sklearn():
 def test_inference_evaluates_only_the_features_on_the_path(monkeypatch):
     rng = np.random.default_rng(3)
     rf, dm, rows, cols, x, pool = _fitted(rng, trees=2, depth=6)
-    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool)
+    forest = forest_from_sklearn(rf.estimators_, [rf.classes_] * trees_of(rf), 32, pool)
     evaluated = []
-    real = forest_mod.depth_features
+    real = forest_mod.probe_features
 
-    def counting(depth_m, r, c, offsets, focal):
+    def counting(flat, shape, r, *rest):
         evaluated.append(len(r))
-        return real(depth_m, r, c, offsets, focal)
-    monkeypatch.setattr(forest_mod, "depth_features", counting)
+        return real(flat, shape, r, *rest)
+    monkeypatch.setattr(forest_mod, "probe_features", counting)
     forest.predict(dm, rows, cols, 100.0)
     # one feature per pixel per level per tree at most: the decision path lengths
     path = sum(int(est.decision_path(x).sum()) - len(rows) for est in rf.estimators_)
@@ -116,7 +120,7 @@ def test_inference_evaluates_only_the_features_on_the_path(monkeypatch):
 def test_model_round_trip_and_bad_files(tmp_path):
     rng = np.random.default_rng(4)
     rf, dm, rows, cols, x, pool = _fitted(rng, trees=2, depth=5)
-    forest = forest_from_sklearn(rf.estimators_, rf.classes_, 32, pool, {"note": "test"})
+    forest = forest_from_sklearn(rf.estimators_, [rf.classes_] * trees_of(rf), 32, pool, {"note": "test"})
     model = TrackerModel(forest, np.linspace(0.01, 0.1, 20))
     path = tmp_path / "m.npz"
     model.save(path)
