@@ -27,7 +27,8 @@ def add_parser(subparsers, name):
     p.add_argument("-o", "--output", required=True, metavar="MODEL",
                    help="the model file to write (.npz)")
     p.add_argument("--frames", type=whole_number(1, 10 ** 6), default=1200, metavar="N",
-                   help="training frames to render (1200)")
+                   help="training frames to render for each tree: every tree grows on its "
+                        "own frames (1200)")
     p.add_argument("--pixels", type=whole_number(10, 100000), default=300, metavar="N",
                    help="pixels sampled per frame (300)")
     p.add_argument("--trees", type=whole_number(1, 64), default=3, metavar="N",
@@ -40,6 +41,9 @@ def add_parser(subparsers, name):
                    help="features of the pool tried at each node (40)")
     p.add_argument("--seed", type=whole_number(0, 2 ** 31 - 1), default=0, metavar="S",
                    help="seed for everything random in training (0)")
+    p.add_argument("--jobs", type=whole_number(1, 64), default=1, metavar="N",
+                   help="trees grown at once, one process each; each holds its tree's "
+                        "frames x pixels x pool float32 table in memory (1)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
@@ -59,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                            seed=args.seed)
     say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))
     started = time.perf_counter()
-    model = train(args.motions, options, progress=say)
+    model = train(args.motions, options, progress=say, jobs=args.jobs)
     model.save(out)
     print(f"wrote {out}: {model.forest.trees} trees, {len(model.forest.feature)} nodes, "
           f"{out.stat().st_size / 1e6:.1f} MB, trained in {time.perf_counter() - started:.0f} s")

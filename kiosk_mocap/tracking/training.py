@@ -5,25 +5,29 @@ a random body (height, girth, limb thickness), placed at a random distance, side
 and heading, seen by a sensor at a random height and tilt, with Kinect noise on most frames.
 Each frame gives the depth and the true body part of every pixel; `pixels_per_frame` of the
 performer's pixels are drawn uniformly, and every feature of a random offset pool is computed
-on them. scikit-learn grows the trees (bootstrap samples, a random subset of the pool tried at
-every node, as a randomized forest does); they are converted to the numpy `Forest`, which is
-all the tracker needs at run time.
+on them. Every tree grows on its own frames (as Shotton et al. gave each tree its own
+images), drawn from the seed and the tree's number, so a tree is the same whatever the
+number of trees or of jobs growing them at once; scikit-learn grows each tree (a random
+subset of the pool tried at every node, as a randomized forest does), and the trees are
+converted to the numpy `Forest`, which is all the tracker needs at run time.
 
-The depth push-in of each joint is learned on the first `offset_frames` of the same frames:
+The depth push-in of each joint is learned on the first `offset_frames` of tree 0's frames:
 the mean-shift mode of the joint's true parts (as `proposals.propose` finds it) against the
 true joint depth, median over frames; so is the share along the line between their two
 parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie. `relearn_offsets`
 learns them again alone (same frames, no forest) after a change to the proposals.
 
-scikit-learn is imported here only, inside `train`, and is needed for training only.
+scikit-learn is imported here only, inside `grow_tree`, and is needed for training only.
 Everything is drawn from one seed, so a model is reproduced by training again with the same
 motions, options and seed.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
+import sys
 import time
 from dataclasses import asdict, dataclass
 from typing import Callable, Iterator, Sequence
@@ -170,42 +174,49 @@ def sample_pixels(frame: TrainingFrame, count: int, rng: np.random.Generator
     return rows[pick], cols[pick]
 
 
-def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOptions,
-                    progress: Callable[[str], None] | None = None
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """The (blend, push) `train` learns with these motions, options and seed, without
-    growing the forest: the same frames are rendered and the same pixels drawn (so the
-    random stream is the same), but no features are computed. For a change to the
-    proposals that leaves the forest as it is; a model whose offsets were relearned this
-    way is the model `train` gives with the same arguments."""
-    say = progress or (lambda text: None)
-    motions = load_motions(motion_paths)
-    rng = np.random.default_rng(options.seed)
+def _tree_rng(options: TrainOptions, tree: int) -> np.random.Generator:
+    """The random stream of tree `tree`'s frames: a tree depends on the seed and its own
+    number only, so it is the same whatever the number of trees or jobs."""
+    return np.random.default_rng([options.seed, 2, tree])
+
+
+def _offset_frames(motions: Sequence[Motion], options: TrainOptions, rng: np.random.Generator):
+    """Truth, pooled modes and boundary ends of the frames that learn the offsets."""
     frames = training_frames(motions, options, rng)
     truths, modes, ends = [], [], []
-    for i in range(min(options.frames, options.offset_frames)):
+    for _ in range(min(options.frames, options.offset_frames)):
         fr = next(frames)
         sample_pixels(fr, options.pixels_per_frame, rng)          # keeps the stream in step
         m, e = true_modes(fr, DEFAULT_BANDWIDTH)
         truths.append(fr.joints)
         modes.append(m)
         ends.append(e)
-        if (i + 1) % 500 == 0:
-            say(f"{i + 1} frames for the offsets")
-    return learn_offsets(np.array(truths), np.array(modes), np.array(ends))
+    return np.array(truths), np.array(modes), np.array(ends)
 
 
-def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
-          progress: Callable[[str], None] | None = None) -> TrackerModel:
-    try:
-        from sklearn.ensemble import RandomForestClassifier
-    except ImportError:
-        raise InputError("training needs scikit-learn, which is not installed",
-                         hint="pip install scikit-learn (needed for training only)") from None
+def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOptions
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The (blend, push) `train` learns with these motions, options and seed, without
+    growing the forest: the first tree's first frames are rendered again and the same pixels
+    drawn (so the random stream is the same), but no features are computed. For a change to
+    the proposals that leaves the forest as it is; a model whose offsets were relearned this
+    way is the model `train` gives with the same arguments."""
+    motions = load_motions(motion_paths)
+    return learn_offsets(*_offset_frames(motions, options, _tree_rng(options, 0)))
+
+
+def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, tree: int,
+              progress: Callable[[str], None] | None = None):
+    """Tree `tree` of the forest, grown on its own `options.frames` frames (as Shotton et
+    al. gave every tree its own images): (the fitted scikit-learn tree, the number of
+    pixels, seconds spent rendering, offsets data or None). Tree 0's first frames also learn
+    the proposals' offsets."""
+    from sklearn.tree import DecisionTreeClassifier
+
     say = progress or (lambda text: None)
     started = time.perf_counter()
     motions = load_motions(motion_paths)
-    rng = np.random.default_rng(options.seed)
+    rng = _tree_rng(options, tree)
     pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
     # one preallocated (pixels x pool) float32 table, filled frame by frame: concatenating
     # per-frame blocks would hold the whole table twice (millions of pixels x the pool)
@@ -221,30 +232,65 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
         x[filled:filled + len(rows)] = feature_matrix(depth_m, rows, cols, pool, fr.focal)
         y[filled:filled + len(rows)] = fr.part[rows, cols]
         filled += len(rows)
-        if i < options.offset_frames:
+        if tree == 0 and i < options.offset_frames:
             m, e = true_modes(fr, DEFAULT_BANDWIDTH)
             truths.append(fr.joints)
             modes.append(m)
             ends.append(e)
-        if (i + 1) % 100 == 0:
-            say(f"{i + 1}/{options.frames} frames rendered ({time.perf_counter() - started:.0f} s)")
+        if (i + 1) % 500 == 0:
+            say(f"tree {tree}: {i + 1}/{options.frames} frames rendered "
+                f"({time.perf_counter() - started:.0f} s)")
     x, y = x[:filled], y[:filled]
     render_s = time.perf_counter() - started
-    say(f"training {options.trees} trees on {len(y)} pixels x {options.pool} features")
-    rf = RandomForestClassifier(n_estimators=options.trees, max_depth=options.depth,
-                                max_features=options.tried,
-                                min_samples_leaf=options.min_samples_leaf, bootstrap=True,
-                                random_state=options.seed, n_jobs=1)
-    rf.fit(x, y)
-    blend, push = learn_offsets(np.array(truths), np.array(modes), np.array(ends))
+    say(f"tree {tree}: growing on {len(y)} pixels x {options.pool} features")
+    est = DecisionTreeClassifier(max_depth=options.depth, max_features=options.tried,
+                                 min_samples_leaf=options.min_samples_leaf,
+                                 random_state=int(np.random.default_rng(
+                                     [options.seed, 3, tree]).integers(2 ** 31)))
+    est.fit(x, y)
+    offsets = (np.array(truths), np.array(modes), np.array(ends)) if tree == 0 else None
+    say(f"tree {tree}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
+    return est, int(len(y)), render_s, offsets
+
+
+def _say_on_stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
+          progress: Callable[[str], None] | None = None, jobs: int = 1) -> TrackerModel:
+    """Grow `options.trees` trees, each on its own frames, `jobs` at a time (each job holds
+    its tree's (pixels x pool) table in memory), and learn the proposals' offsets."""
+    if importlib.util.find_spec("sklearn") is None:
+        raise InputError("training needs scikit-learn, which is not installed",
+                         hint="pip install scikit-learn (needed for training only)")
+    started = time.perf_counter()
+    load_motions(motion_paths)                  # bad motion files fail before any work
+    trees = range(options.trees)
+    if jobs <= 1:
+        grown = [grow_tree(motion_paths, options, k, progress) for k in trees]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(min(jobs, options.trees),
+                                 mp_context=multiprocessing.get_context("spawn")) as ex:
+            # a worker cannot be handed the caller's function: it says its progress on stderr
+            say = _say_on_stderr if progress else None
+            futures = [ex.submit(grow_tree, motion_paths, options, k, say) for k in trees]
+            grown = [f.result() for f in futures]
+    blend, push = learn_offsets(*grown[0][3])
     took = time.perf_counter() - started
+    pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
     meta = {
         "trained_on": [os.path.basename(os.fspath(p)) for p in motion_paths],
         "options": {k: (list(v) if isinstance(v, tuple) else v)
                     for k, v in asdict(options).items()},
-        "pixels": int(len(y)), "render_s": round(render_s, 1),
-        "train_s": round(took, 1),
+        "pixels": int(sum(g[1] for g in grown)),
+        "render_s": round(sum(g[2] for g in grown), 1), "train_s": round(took, 1),
     }
-    forest = forest_from_sklearn(rf.estimators_, rf.classes_, PART_COUNT + 1, pool, meta)
-    say(f"done in {took:.0f} s: {len(forest.feature)} nodes")
+    estimators = [g[0] for g in grown]
+    forest = forest_from_sklearn(estimators, [e.classes_ for e in estimators],
+                                 PART_COUNT + 1, pool, meta)
+    if progress:
+        progress(f"done in {took:.0f} s: {len(forest.feature)} nodes")
     return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, meta)

@@ -27,16 +27,29 @@ def recording(tmp_path_factory):
 
 def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     pytest.importorskip("sklearn")
-    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    a, b, c = tmp_path / "a.npz", tmp_path / "b.npz", tmp_path / "c.npz"
     args = ["train-tracker", "--motions", str(TRAIN), "--frames", "24", "--pixels", "60",
-            "--trees", "2", "--depth", "8", "--pool", "40", "--tried", "10", "--seed", "5",
-            "--quiet"]
-    assert main(args + ["-o", str(a)]) == 0
-    assert main(args + ["-o", str(b)]) == 0
-    ma, mb = TrackerModel.load(a), TrackerModel.load(b)
+            "--depth", "8", "--pool", "40", "--tried", "10", "--seed", "5", "--quiet"]
+    assert main(args + ["--trees", "2", "-o", str(a)]) == 0
+    assert main(args + ["--trees", "2", "--jobs", "2", "-o", str(b)]) == 0
+    assert main(args + ["--trees", "3", "-o", str(c)]) == 0
+    ma, mb, mc = TrackerModel.load(a), TrackerModel.load(b), TrackerModel.load(c)
+    # the same model however many trees are grown at once
     for k, v in ma.forest.arrays().items():
         np.testing.assert_array_equal(v, mb.forest.arrays()[k])
     np.testing.assert_array_equal(ma.push_m, mb.push_m)
+    # each tree grows on its own frames from the seed and its number: a 3-tree run's first
+    # two trees are the 2-tree run's, node for node
+    nodes = mc.forest.roots[2]
+    assert nodes == len(ma.forest.feature) and mc.forest.trees == 3
+    for k in ("feature", "threshold", "left", "right", "leaf"):
+        np.testing.assert_array_equal(mc.forest.arrays()[k][:nodes], ma.forest.arrays()[k])
+    leaves = len(ma.forest.leaf_probs)
+    np.testing.assert_array_equal(mc.forest.leaf_probs[:leaves], ma.forest.leaf_probs)
+    np.testing.assert_array_equal(mc.push_m, ma.push_m)
+    # and a tree differs from the next (its own frames, its own random features)
+    assert not np.array_equal(ma.forest.feature[:ma.forest.roots[1]][:50],
+                              ma.forest.feature[ma.forest.roots[1]:][:50])
     assert ma.forest.trees == 2 and ma.forest.depth <= 8
     assert ma.meta["trained_on"] == ["cmu_01_02.bvh"]
     assert np.isfinite(ma.push_m).all() and (np.abs(ma.push_m) < 0.2).all()
