@@ -1,10 +1,11 @@
 """kiosk-mocap train-tracker: train the body-part forest of the skeleton tracker.
 
 Renders training frames with the synthetic performer from the given motions (random bodies,
-sensor placements, headings within +-80 degrees, Kinect noise on most frames), samples
-pixels of each frame, trains a randomized decision forest (scikit-learn, needed for training
-only) and writes it as a numpy model file that `kiosk-mocap track --model` reads. The same
-motions, options and seed give the same model.
+sensor placements, headings within +-80 degrees or --heading, Kinect noise on most frames),
+samples pixels of each frame, and grows each tree of a randomized decision forest on its own
+frames (scikit-learn, needed for training only); writes it as a numpy model file that
+`kiosk-mocap track --model` reads. The same motions, options and seed give the same model,
+however many --jobs grow it.
 """
 
 from __future__ import annotations
@@ -39,6 +40,8 @@ def add_parser(subparsers, name):
                    help="random offset pairs the trees choose their features from (600)")
     p.add_argument("--tried", type=whole_number(1, 20000), default=40, metavar="N",
                    help="features of the pool tried at each node (40)")
+    p.add_argument("--heading", type=whole_number(0, 180), default=80, metavar="DEG",
+                   help="the performer's heading drawn within +-DEG of facing the sensor (80)")
     p.add_argument("--seed", type=whole_number(0, 2 ** 31 - 1), default=0, metavar="S",
                    help="seed for everything random in training (0)")
     p.add_argument("--jobs", type=whole_number(1, 64), default=1, metavar="N",
@@ -60,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("no such motion file", m)
     options = TrainOptions(frames=args.frames, pixels_per_frame=args.pixels, trees=args.trees,
                            depth=args.depth, pool=args.pool, tried=min(args.tried, args.pool),
-                           seed=args.seed)
+                           heading_deg=float(args.heading), seed=args.seed)
     say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))
     started = time.perf_counter()
     model = train(args.motions, options, progress=say, jobs=args.jobs)

@@ -29,7 +29,8 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     pytest.importorskip("sklearn")
     a, b, c = tmp_path / "a.npz", tmp_path / "b.npz", tmp_path / "c.npz"
     args = ["train-tracker", "--motions", str(TRAIN), "--frames", "24", "--pixels", "60",
-            "--depth", "8", "--pool", "40", "--tried", "10", "--seed", "5", "--quiet"]
+            "--depth", "8", "--pool", "40", "--tried", "10", "--seed", "5", "--heading", "60",
+            "--quiet"]
     assert main(args + ["--trees", "2", "-o", str(a)]) == 0
     assert main(args + ["--trees", "2", "--jobs", "2", "-o", str(b)]) == 0
     assert main(args + ["--trees", "3", "-o", str(c)]) == 0
@@ -52,6 +53,7 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
                               ma.forest.feature[ma.forest.roots[1]:][:50])
     assert ma.forest.trees == 2 and ma.forest.depth <= 8
     assert ma.meta["trained_on"] == ["cmu_01_02.bvh"]
+    assert ma.meta["options"]["heading_deg"] == 60.0
     assert np.isfinite(ma.push_m).all() and (np.abs(ma.push_m) < 0.2).all()
     # the proposals' offsets relearned alone (same frames, no forest) are the same
     from kiosk_mocap.tracking.training import TrainOptions, relearn_offsets
