@@ -139,3 +139,21 @@ def test_model_round_trip_and_bad_files(tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
     with pytest.raises(InputError):
         TrackerModel.load(tmp_path / "other.npz")
+
+
+def test_node_table_threshold_decides_float32_features_as_the_float64_one():
+    # sklearn compares a float32 feature with a float64 threshold; the node table holds a
+    # float32 threshold, which must send every float32 value the same way
+    thresholds = np.array([0.1, -0.3, 1 / 3, 2.0, 0.5, -1e-9])
+    n = len(thresholds)
+    forest = forest_mod.Forest(
+        pool=np.zeros((1, 4), np.float32), feature=np.zeros(n, np.int32),
+        threshold=thresholds, left=np.zeros(n, np.int32), right=np.zeros(n, np.int32),
+        leaf=np.full(n, -1, np.int32), leaf_probs=np.ones((1, 32), np.float32) / 32,
+        roots=np.zeros(1, np.int32), depth=1)
+    t32 = forest.node_table[:, 4]
+    for th, t in zip(thresholds, t32):
+        near = np.float32(th)
+        values = np.array([np.nextafter(near, np.float32(-np.inf)), near,
+                           np.nextafter(near, np.float32(np.inf))], np.float32)
+        np.testing.assert_array_equal(values <= t, values.astype(np.float64) <= th)
