@@ -174,6 +174,11 @@ def sample_pixels(frame: TrainingFrame, count: int, rng: np.random.Generator
     return rows[pick], cols[pick]
 
 
+def offset_pool(options: TrainOptions) -> np.ndarray:
+    """The random offset pairs every tree chooses its features from."""
+    return random_pool(options.pool, np.random.default_rng([options.seed, 1]))
+
+
 def _tree_rng(options: TrainOptions, tree: int) -> np.random.Generator:
     """The random stream of tree `tree`'s frames: a tree depends on the seed and its own
     number only, so it is the same whatever the number of trees or jobs."""
@@ -205,19 +210,26 @@ def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOpt
     return learn_offsets(*_offset_frames(motions, options, _tree_rng(options, 0)))
 
 
+@dataclass
+class GrownTree:
+    estimator: object               # the fitted scikit-learn DecisionTreeClassifier
+    pixels: int
+    render_s: float
+    offsets: tuple | None           # tree 0: what `learn_offsets` learns from
+
+
 def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, tree: int,
-              progress: Callable[[str], None] | None = None):
+              progress: Callable[[str], None] | None = None) -> GrownTree:
     """Tree `tree` of the forest, grown on its own `options.frames` frames (as Shotton et
-    al. gave every tree its own images): (the fitted scikit-learn tree, the number of
-    pixels, seconds spent rendering, offsets data or None). Tree 0's first frames also learn
-    the proposals' offsets."""
+    al. gave every tree its own images). Tree 0's first frames also learn the proposals'
+    offsets."""
     from sklearn.tree import DecisionTreeClassifier
 
     say = progress or (lambda text: None)
     started = time.perf_counter()
     motions = load_motions(motion_paths)
     rng = _tree_rng(options, tree)
-    pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
+    pool = offset_pool(options)
     # one preallocated (pixels x pool) float32 table, filled frame by frame: concatenating
     # per-frame blocks would hold the whole table twice (millions of pixels x the pool)
     x = np.empty((options.frames * options.pixels_per_frame, options.pool), np.float32)
@@ -250,7 +262,7 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
     est.fit(x, y)
     offsets = (np.array(truths), np.array(modes), np.array(ends)) if tree == 0 else None
     say(f"tree {tree}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
-    return est, int(len(y)), render_s, offsets
+    return GrownTree(est, int(len(y)), render_s, offsets)
 
 
 def _say_on_stderr(text: str) -> None:
@@ -278,19 +290,18 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
             say = _say_on_stderr if progress else None
             futures = [ex.submit(grow_tree, motion_paths, options, k, say) for k in trees]
             grown = [f.result() for f in futures]
-    blend, push = learn_offsets(*grown[0][3])
+    blend, push = learn_offsets(*grown[0].offsets)
     took = time.perf_counter() - started
-    pool = random_pool(options.pool, np.random.default_rng([options.seed, 1]))
     meta = {
         "trained_on": [os.path.basename(os.fspath(p)) for p in motion_paths],
         "options": {k: (list(v) if isinstance(v, tuple) else v)
                     for k, v in asdict(options).items()},
-        "pixels": int(sum(g[1] for g in grown)),
-        "render_s": round(sum(g[2] for g in grown), 1), "train_s": round(took, 1),
+        "pixels": sum(g.pixels for g in grown),
+        "render_s": round(sum(g.render_s for g in grown), 1), "train_s": round(took, 1),
     }
-    estimators = [g[0] for g in grown]
+    estimators = [g.estimator for g in grown]
     forest = forest_from_sklearn(estimators, [e.classes_ for e in estimators],
-                                 PART_COUNT + 1, pool, meta)
+                                 PART_COUNT + 1, offset_pool(options), meta)
     if progress:
         progress(f"done in {took:.0f} s: {len(forest.feature)} nodes")
     return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, meta)
