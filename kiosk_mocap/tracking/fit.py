@@ -11,11 +11,13 @@ before its children) and decides each joint:
   has about the length learned for this person (`length_ratio` times it, give or take
   `length_slack_m`), and it did not jump implausibly far from where it was Tracked in the
   previous frame (`max_step_m`).
-- **Inferred** — otherwise, when there is something to go on: while the joint was seen in the
-  last `max_stale` frames it keeps its offset to its parent from the previous frame (the
-  previous frame as the prior), stretched to the learned bone length; after that, or with no
-  previous frame, its proposal however uncertain (so a joint is never stuck on a stale
-  prior).
+- **Inferred** — otherwise, when there is something to go on: another mode of its parts
+  that does fit (at about the learned length from its parent, near where the joint was in
+  the previous frame; the densest mode is sometimes a blob of mislabelled pixels elsewhere);
+  else, while the joint was seen in the last `max_stale` frames, its offset to its parent
+  from the previous frame (the previous frame as the prior), stretched to the learned bone
+  length; after that, or with no previous frame, its proposal however uncertain (so a joint
+  is never stuck on a stale prior).
 - **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m).
 
@@ -52,6 +54,11 @@ DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")]
 
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
                    if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
+
+# The joints that may take another mode of their parts (`SkeletonFit._second_choice`): not
+# the torso's (large parts, one mode) nor the hips (placed between parts, not on a mode)
+SECOND_CHOICE = np.array([n not in ("HipCenter", "Spine", "Head", "HipLeft", "HipRight")
+                          for n in JOINT_NAMES])
 
 
 def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.ndarray,
@@ -120,6 +127,10 @@ class FitConfig:
     # ... and whose bone to its parent is within this share of the learned length (the fit
     # itself allows `length_ratio` and `length_slack_m`, to keep following a limb)
     report_length_share: float = 0.25
+    # another mode of a joint's parts (`SkeletonFit._second_choice`) needs this share of the
+    # densest mode's density and to lie within this of the joint's place in the last frame
+    second_share: float = 0.1
+    second_step_m: float = 0.2
 
 
 @dataclass
@@ -187,10 +198,33 @@ class SkeletonFit:
             elif abs(d - self.lengths[j]) <= 0.25 * self.lengths[j]:
                 self.lengths[j] += c.follow * (d - self.lengths[j])
 
-    def update(self, proposals: np.ndarray, confidence: np.ndarray
+    def _second_choice(self, j: int, parent: np.ndarray, last: np.ndarray,
+                       candidates: np.ndarray, share: np.ndarray) -> np.ndarray | None:
+        """For joint j, whose proposal does not fit: the mode of its own or its mirror's
+        parts (`resolve_sides` may have given it the other side's) with at least
+        `second_share` of the densest one's density, at about the learned bone length from
+        its parent and within `second_step_m` of `last`, its place in the previous frame;
+        of those the nearest to `last`. None when none fits."""
+        c = self.config
+        lo, hi = c.length_ratio
+        length = self.lengths[j]
+        rows = np.unique([j, MIRROR[j]])
+        modes = candidates[rows].reshape(-1, 3)
+        bone = np.linalg.norm(modes - parent, axis=1)
+        step = np.linalg.norm(modes - last, axis=1)
+        fits = (share[rows].ravel() >= c.second_share) & (step <= c.second_step_m) & \
+            (bone >= lo * length - c.length_slack_m) & (bone <= hi * length + c.length_slack_m)
+        if not fits.any():
+            return None
+        return modes[np.argmin(np.where(fits, step, np.inf))]
+
+    def update(self, proposals: np.ndarray, confidence: np.ndarray,
+               candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
         """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
-        states (20,) uint8."""
+        states (20,) uint8. candidates (20, K, 3) and candidate_share (20, K): every mode
+        of each joint's parts and its density against the densest (`Proposals.candidates`),
+        the second choices; without them a joint that does not fit goes to its prior."""
         c = self.config
         prop = np.array(proposals, dtype=np.float64)
         conf = np.array(confidence, dtype=np.float64)
@@ -233,8 +267,14 @@ class SkeletonFit:
                         hi * length + c.length_slack_m:
                     pos[j], states[j] = prop[j], TrackingState.TRACKED
                     continue
-            # inferred: an unconfirmed proposal that did not jump; else the previous offset
-            # to the parent while it is fresh; else any proposal
+            # inferred: another mode that fits; else an unconfirmed proposal that did not
+            # jump; else the previous offset to the parent while it is fresh; else any
+            # proposal
+            if candidates is not None and SECOND_CHOICE[j] and learned[j] and prior[j]:
+                second = self._second_choice(j, pos[p], prev[j], candidates, candidate_share)
+                if second is not None:
+                    pos[j], states[j] = second, TrackingState.INFERRED
+                    continue
             if have[j] and not jumped_from_tracked[j]:
                 pos[j] = prop[j]
             elif prior[j] and prior[p]:

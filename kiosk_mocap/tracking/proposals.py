@@ -14,7 +14,9 @@ area (m^2) of its parts within two bandwidths of the mode. Boundary joints (`BOU
 hips, Head, hands, feet and Spine) may instead lie on the line between two groups of parts'
 modes, at a share learned in training.
 
-For the fit's left/right decision two more things come out: for every limb pair (`PAIRS`)
+Every seed's mode of a joint also comes out (`Proposals.candidates`): where the densest mode
+does not fit the skeleton, the fit may take one of the others. For the fit's left/right
+decision two more things come out: for every limb pair (`PAIRS`)
 the two strongest distinct modes of both sides' parts pooled ("side-blind"), and the
 direction to the performer's left from the torso's shape (`side_axis`).
 """
@@ -54,6 +56,10 @@ class Proposals:
     pair_conf: np.ndarray | None = None       # (P, 2)
     pair_left: np.ndarray | None = None       # (P, 2) in 0..1
     side: np.ndarray | None = None            # (3,) unit, towards the performer's left; nan
+    # every mean-shift seed's mode of each joint's parts, pushed in (nan where none), and
+    # its density as a share of the joint's densest mode: the fit's second choices
+    candidates: np.ndarray | None = None      # (20, K, 3)
+    candidate_share: np.ndarray | None = None  # (20, K) in 0..1
 
 
 def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
@@ -320,4 +326,8 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
                                  push_m)
     side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
                      pushed[JOINT_NAMES.index("ShoulderCenter")])
-    return Proposals(pushed, near, modes, ends, pm, pc, pl, side)
+    cand = seed_modes[:JOINT_COUNT]
+    cand = cand * ((cand[..., 2:3] + push_m[:, None, None]) / cand[..., 2:3])
+    dens = seed_dens[:JOINT_COUNT]
+    share = dens / np.maximum(dens.max(axis=1, keepdims=True), 1e-300)
+    return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share)

@@ -113,7 +113,8 @@ class Tracker:
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,
                                     props.pair_conf, props.pair_left, props.side, PAIRS,
                                     PAIR_RIGHT)
-        positions, states = self.fit.update(sided, conf)
+        positions, states = self.fit.update(sided, conf, props.candidates,
+                                            props.candidate_share)
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

@@ -80,6 +80,80 @@ def test_bad_bone_length_or_jump_is_not_tracked(walk):
     np.testing.assert_allclose(fit.lengths, lengths, rtol=0.05)     # lengths stay stable
 
 
+def _candidates(j, modes, shares):
+    """Second choices for joint j only: (20, 4, 3) modes and (20, 4) shares, nan elsewhere."""
+    cand = np.full((20, 4, 3), np.nan)
+    share = np.full((20, 4), np.nan)
+    cand[j, :len(modes)] = modes
+    share[j, :len(shares)] = shares
+    return cand, share
+
+
+def _wrong_elbow(walk):
+    """A fit that has learned the walk's first 20 frames, and frame 20 with a confident
+    elbow 0.6 m above the true one."""
+    fit = _fit()
+    for k in range(20):
+        fit.update(walk[k], np.full(20, 0.01))
+    prop = walk[20].copy()
+    e = JOINT_INDEX["ElbowRight"]
+    prop[e] = prop[e] + [0.0, 0.6, 0.0]
+    return fit, prop, e
+
+
+def test_another_mode_that_fits_is_taken(walk):
+    fit, prop, e = _wrong_elbow(walk)
+    right = walk[20][e] + [0.01, -0.01, 0.0]
+    elsewhere = walk[20][e] + [0.0, 0.0, 0.5]          # the right bone length, far from the last
+    cand, share = _candidates(e, [prop[e], elsewhere, right], [1.0, 0.8, 0.3])
+    pos, st = fit.update(prop, np.full(20, 0.01), cand, share)
+    assert st[e] == I
+    np.testing.assert_array_equal(pos[e], right)
+
+
+@pytest.mark.parametrize("case", ["too weak", "too far from the last frame",
+                                  "bone too long"])
+def test_a_mode_that_does_not_fit_is_not_taken(walk, case):
+    fit, prop, e = _wrong_elbow(walk)
+    mode, share = walk[20][e], 0.3
+    if case == "too weak":
+        share = 0.05
+    elif case == "too far from the last frame":
+        # the arm pointing the other way from the shoulder: the learned length, 0.5 m away
+        mode = 2 * walk[20][PARENTS[e]] - walk[20][e]
+        assert np.linalg.norm(mode - walk[19][e]) > 0.4
+    else:
+        mode = walk[20][PARENTS[e]] + (walk[20][e] - walk[20][PARENTS[e]]) * 1.8
+    if case != "bone too long":
+        assert np.linalg.norm(mode - walk[20][PARENTS[e]]) < 1.35 * fit.lengths[e] + 0.06
+    cand, share = _candidates(e, [prop[e], mode], [1.0, share])
+    pos, st = fit.update(prop, np.full(20, 0.01), cand, share)
+    # the prior instead: the previous frame's offset to the shoulder
+    off = walk[19][e] - walk[19][PARENTS[e]]
+    expect = walk[20][PARENTS[e]] + off / np.linalg.norm(off) * fit.lengths[e]
+    assert st[e] == I
+    np.testing.assert_allclose(pos[e], expect, atol=1e-9)
+
+
+def test_a_limb_may_take_the_other_sides_mode(walk):
+    # resolve_sides may hand a limb the other side's parts: the left elbow's own modes are
+    # all wrong, its mirror's parts have a mode where it is
+    fit = _fit()
+    for k in range(20):
+        fit.update(walk[k], np.full(20, 0.01))
+    e = JOINT_INDEX["ElbowLeft"]
+    prop = walk[20].copy()
+    prop[e] = prop[e] + [0.0, 0.6, 0.0]
+    cand = np.full((20, 4, 3), np.nan)
+    share = np.full((20, 4), np.nan)
+    cand[e, 0], share[e, 0] = prop[e], 1.0
+    cand[MIRROR[e], :2] = walk[20][MIRROR[e]], walk[20][e]
+    share[MIRROR[e], :2] = 1.0, 0.4
+    pos, st = fit.update(prop, np.full(20, 0.01), cand, share)
+    np.testing.assert_array_equal(pos[e], walk[20][e])
+    assert st[MIRROR[e]] == T
+
+
 def test_side_flip_keeps_the_previous_place(walk):
     fit = _fit()
     k = next(k for k in range(10, 60)

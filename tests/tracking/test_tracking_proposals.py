@@ -116,6 +116,30 @@ def test_every_seed_finds_both_blobs_and_pair_candidates_split_them():
     assert p.pair_conf[k].min() > 0
 
 
+def test_candidates_are_every_blobs_mode_pushed_in_with_its_density_share():
+    rng = np.random.default_rng(4)
+    a = _blob(rng, [-0.2, 0.0, 2.0], 80)
+    b = _blob(rng, [0.2, 0.0, 2.0], 50)
+    pts = np.concatenate([a, b])
+    probs = np.zeros((len(pts), 32), np.float32)
+    probs[:, PART["elbow_right"]] = 1.0
+    push = np.full(20, 0.05)
+    p = propose(pts, probs, 285.0, 1, push)
+    e = JOINT_INDEX["ElbowRight"]
+    cand, share = p.candidates[e], p.candidate_share[e]
+    densest = np.argmax(share)
+    assert share[densest] == 1.0
+    np.testing.assert_allclose(cand[densest], p.positions[e])
+    on_b = np.linalg.norm(cand / cand[:, 2:3] - b.mean(0) / b.mean(0)[2], axis=1) < 0.015
+    assert on_b.any()
+    k = np.flatnonzero(on_b)[0]
+    assert cand[k, 2] == pytest.approx(b[:, 2].mean() + 0.05, abs=0.01)     # pushed along its ray
+    # equal blobs, bandwidth 0.06, sigma 0.02: each point's kernel averages
+    # (1 + 2 * 0.02^2 / 0.06^2)^-1.5 about its own blob's mode, so the share is 50 / 80
+    assert share[k] == pytest.approx(50 / 80, abs=0.08)
+    assert np.isnan(p.candidates[JOINT_INDEX["KneeLeft"]]).all()
+
+
 def _torso(rng, yaw_deg, centre=(0.1, 0.0, 2.5)):
     """Points of a 36 x 50 cm torso front facing the sensor, turned by yaw (to its left)."""
     w = rng.uniform(-0.18, 0.18, 600)
