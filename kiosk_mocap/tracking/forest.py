@@ -76,12 +76,14 @@ class Forest:
         r = np.tile(rows, self.trees)
         c = np.tile(cols, self.trees)
         s = np.tile(pixel_scale(depth_m, rows, cols, focal), self.trees)
+        # np.take gathers whole rows a few times faster than fancy indexing
         while True:
-            row = table[nd]
+            row = np.take(table, nd, axis=0)
             split = row[:, 7].view(np.int32) >= 0
             if not split.all():
-                at, nd, r, c, s, row = at[split], nd[split], r[split], c[split], s[split], \
-                    row[split]
+                keep = np.flatnonzero(split)
+                at, nd, r, c, s = at[keep], nd[keep], r[keep], c[keep], s[keep]
+                row = np.take(row, keep, axis=0)
             if not at.size:
                 return node.reshape(self.trees, n)
             f = probe_features(flat, depth_m.shape, r, c, s, row[:, :4])
