@@ -5,7 +5,9 @@ sensor placements, headings within +-80 degrees or --heading, Kinect noise on mo
 samples pixels of each frame, and grows each tree of a randomized decision forest on its own
 frames (scikit-learn, needed for training only); writes it as a numpy model file that
 `kiosk-mocap track --model` reads. The same motions, options and seed give the same model,
-however many --jobs grow it.
+however many --jobs grow it. A tree depends only on the seed and its number, so a forest may
+be grown in stages: --extend MODEL adds to a model trained with the same motions and options
+the trees up to --trees, which gives the model one run with --trees would.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ def add_parser(subparsers, name):
     p.add_argument("--jobs", type=whole_number(1, 64), default=1, metavar="N",
                    help="trees grown at once, one process each; each holds its tree's "
                         "frames x pixels x pool float32 table in memory (1)")
+    p.add_argument("--extend", metavar="MODEL",
+                   help="add trees to MODEL, trained with the same motions and options but "
+                        "fewer --trees: only the trees it lacks are grown")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
@@ -64,9 +69,11 @@ def run(args: argparse.Namespace) -> int:
     options = TrainOptions(frames=args.frames, pixels_per_frame=args.pixels, trees=args.trees,
                            depth=args.depth, pool=args.pool, tried=min(args.tried, args.pool),
                            heading_deg=float(args.heading), seed=args.seed)
+    from ..tracking.model import TrackerModel
+    extend = TrackerModel.load(args.extend) if args.extend else None
     say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))
     started = time.perf_counter()
-    model = train(args.motions, options, progress=say, jobs=args.jobs)
+    model = train(args.motions, options, progress=say, jobs=args.jobs, extend=extend)
     model.save(out)
     print(f"wrote {out}: {model.forest.trees} trees, {len(model.forest.feature)} nodes, "
           f"{out.stat().st_size / 1e6:.1f} MB, trained in {time.perf_counter() - started:.0f} s")

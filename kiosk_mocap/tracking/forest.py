@@ -13,6 +13,7 @@ the features off its path, and no (pixels x pool) matrix is ever made.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Sequence
 from functools import cached_property
 
 import numpy as np
@@ -173,3 +174,30 @@ def forest_from_sklearn(estimators, classes, n_classes: int, pool: np.ndarray,
                                "left": np.concatenate(left), "right": np.concatenate(right),
                                "leaf": np.concatenate(leaf), "leaf_probs": np.concatenate(probs),
                                "roots": np.array(roots, np.int32)}, meta)
+
+
+def concatenate(forests: Sequence[Forest], meta: dict | None = None) -> Forest:
+    """One forest of all the trees of `forests` in order (they share the offset pool and the
+    classes): the forest `forest_from_sklearn` makes of all their trees at once."""
+    feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
+    base = leaves = 0
+    for f in forests:
+        if not np.array_equal(f.pool, forests[0].pool) or f.classes != forests[0].classes:
+            raise ValueError("forests with different offset pools or classes")
+        split = f.feature >= 0
+        feature.append(f.feature)
+        threshold.append(f.threshold)
+        left.append(np.where(split, f.left + base, -1).astype(np.int32))
+        right.append(np.where(split, f.right + base, -1).astype(np.int32))
+        leaf.append(np.where(split, -1, f.leaf + leaves).astype(np.int32))
+        probs.append(f.leaf_probs)
+        roots.append(f.roots + base)
+        base += len(f.feature)
+        leaves += len(f.leaf_probs)
+    meta = dict(meta or {})
+    meta["depth"] = max(f.depth for f in forests)
+    return forest_from_arrays({"pool": forests[0].pool, "feature": np.concatenate(feature),
+                               "threshold": np.concatenate(threshold),
+                               "left": np.concatenate(left), "right": np.concatenate(right),
+                               "leaf": np.concatenate(leaf), "leaf_probs": np.concatenate(probs),
+                               "roots": np.concatenate(roots).astype(np.int32)}, meta)

@@ -1,5 +1,6 @@
 """The tracker's model file: the forest plus what the proposals learned (depth push-in per
-joint, kernel bandwidths), one .npz (numpy only: no pickle, no scikit-learn to load it).
+joint, kernel bandwidths, blend shares) and the part weights, one .npz (numpy only: no
+pickle, no scikit-learn to load it).
 
 The shipped model is `kiosk_mocap/data/tracker-model.npz`; docs/tracking.md says how it
 was trained.
@@ -29,7 +30,21 @@ class TrackerModel:
     push_m: np.ndarray                       # (20,) depth push-in per joint
     bandwidth: np.ndarray = field(default_factory=lambda: DEFAULT_BANDWIDTH.copy())
     blend: np.ndarray = field(default_factory=no_blend)   # (20,) see proposals.BOUNDARY
+    # (classes,) each part's probability is weighted by this and the rows renormalised
+    # (`training.part_weights`); ones: the forest's own probabilities
+    part_weight: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.part_weight is None:
+            self.part_weight = np.ones(self.forest.classes)
+
+    def part_probabilities(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                           focal: float) -> np.ndarray:
+        """(N, classes) float32: the forest's probabilities, weighted per part."""
+        probs = self.forest.predict(depth_m, rows, cols, focal) * \
+            self.part_weight.astype(np.float32)
+        return probs / np.maximum(probs.sum(axis=1, keepdims=True), np.float32(1e-12))
 
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically (a temporary file beside it, then renamed)."""
@@ -42,6 +57,7 @@ class TrackerModel:
         np.savez_compressed(buf, push_m=self.push_m.astype(np.float64),
                             bandwidth=self.bandwidth.astype(np.float64),
                             blend=np.asarray(self.blend, np.float64),
+                            part_weight=np.asarray(self.part_weight, np.float64),
                             meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
         tmp = path.with_name("." + path.name + ".part")
         tmp.write_bytes(buf.getvalue())
@@ -65,10 +81,15 @@ class TrackerModel:
             bandwidth = np.asarray(arrays.pop("bandwidth"), np.float64)
             blend = np.asarray(arrays.pop("blend"), np.float64) if "blend" in arrays \
                 else no_blend()
+            weight = np.asarray(arrays.pop("part_weight"), np.float64) \
+                if "part_weight" in arrays else None
             if push.shape != (JOINT_COUNT,) or bandwidth.shape != (JOINT_COUNT,) or \
                     blend.shape != (JOINT_COUNT,):
                 raise ValueError("per-joint arrays of the wrong size")
             forest = forest_from_arrays(arrays, meta)
+            if weight is not None and (weight.shape != (forest.classes,) or
+                                       not np.all(np.isfinite(weight) & (weight >= 0))):
+                raise ValueError("part weights of the wrong size or not finite")
         except (KeyError, ValueError, json.JSONDecodeError) as exc:
             raise InputError(f"is not a kiosk-mocap tracker model ({exc})", path) from None
-        return cls(forest, push, bandwidth, blend, meta)
+        return cls(forest, push, bandwidth, blend, weight, meta)

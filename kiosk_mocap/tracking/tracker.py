@@ -2,7 +2,8 @@
 
 Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
-path-only); `proposals.propose` turns the part probabilities into joint proposals;
+path-only), whose part probabilities are weighted against the parts' rarity in training
+(`TrackerModel.part_probabilities`); `proposals.propose` turns them into joint proposals;
 `fit.resolve_sides` puts the limbs' left and right right by where they lie across the torso;
 the `SkeletonFit` assembles the skeleton with its tracking states; the SDK's joint filter
 smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
@@ -81,7 +82,7 @@ class Tracker:
         sub[::step, ::step] = mask[::step, ::step]
         rows, cols = np.nonzero(sub)
         depth_m = person_depth(depth_mm, mask)
-        probs = self.model.forest.predict(depth_m, rows, cols, self.intrinsics.fx)
+        probs = self.model.part_probabilities(depth_m, rows, cols, self.intrinsics.fx)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:

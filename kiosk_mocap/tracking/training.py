@@ -14,8 +14,10 @@ converted to the numpy `Forest`, which is all the tracker needs at run time.
 The depth push-in of each joint is learned on the first `offset_frames` of tree 0's frames:
 the mean-shift mode of the joint's true parts (as `proposals.propose` finds it) against the
 true joint depth, median over frames; so is the share along the line between their two
-parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie. `relearn_offsets`
-learns them again alone (same frames, no forest) after a change to the proposals.
+parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie, and so are the part
+weights (`part_weights`: the small parts, hands, wrists, feet, are rarer among the training
+pixels, and the forest's probabilities carry that rarity). `relearn_offsets` learns them
+again alone (same frames, no forest) after a change to the proposals.
 
 scikit-learn is imported here only, inside `grow_tree`, and is needed for training only.
 Everything is drawn from one seed, so a model is reproduced by training again with the same
@@ -29,7 +31,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -41,7 +43,7 @@ from ..errors import InputError
 from ..skeleton import JOINT_COUNT
 from ..sensor.depth import DepthIntrinsics
 from .features import feature_matrix, person_depth, pixel_points, random_pool
-from .forest import forest_from_sklearn
+from .forest import concatenate, forest_from_sklearn
 from .model import TrackerModel
 from .proposals import BOUNDARY, DEFAULT_BANDWIDTH, no_blend, propose
 
@@ -167,6 +169,23 @@ def learn_offsets(truth: np.ndarray, modes: np.ndarray, ends: np.ndarray
     return blend, push
 
 
+# how far the part weights undo the parts' shares of the training pixels: a part's
+# probability is divided by its share to this power (0: the forest's own probabilities, 1:
+# every part equally likely beforehand); 0.75 did best on the development set
+PART_BALANCE = 0.75
+
+
+def part_weights(counts: np.ndarray, balance: float = PART_BALANCE) -> np.ndarray:
+    """(classes,) the weight of each part's probability, from the training pixels'
+    counts per part: share^-balance, 1 for parts never seen, mean 1 over the parts seen."""
+    counts = np.asarray(counts, np.float64)
+    seen = counts > 0
+    w = np.ones(len(counts))
+    w[seen] = (counts[seen] / counts.sum()) ** -balance
+    w[seen] /= w[seen].mean()
+    return w
+
+
 def sample_pixels(frame: TrainingFrame, count: int, rng: np.random.Generator
                   ) -> tuple[np.ndarray, np.ndarray]:
     rows, cols = np.nonzero(frame.mask)
@@ -185,29 +204,43 @@ def _tree_rng(options: TrainOptions, tree: int) -> np.random.Generator:
     return np.random.default_rng([options.seed, 2, tree])
 
 
-def _offset_frames(motions: Sequence[Motion], options: TrainOptions, rng: np.random.Generator):
-    """Truth, pooled modes and boundary ends of the frames that learn the offsets."""
-    frames = training_frames(motions, options, rng)
-    truths, modes, ends = [], [], []
-    for _ in range(min(options.frames, options.offset_frames)):
-        fr = next(frames)
-        sample_pixels(fr, options.pixels_per_frame, rng)          # keeps the stream in step
-        m, e = true_modes(fr, DEFAULT_BANDWIDTH)
-        truths.append(fr.joints)
-        modes.append(m)
-        ends.append(e)
-    return np.array(truths), np.array(modes), np.array(ends)
+@dataclass
+class OffsetFrames:
+    """What tree 0's first `offset_frames` frames give for `learn`."""
+    truth: list = field(default_factory=list)       # (20, 3) per frame
+    modes: list = field(default_factory=list)       # pooled modes (20, 3) per frame
+    ends: list = field(default_factory=list)        # boundary part modes (B, 2, 3) per frame
+    part_counts: np.ndarray = field(default_factory=lambda: np.zeros(PART_COUNT + 1, np.int64))
+
+    def add(self, frame: TrainingFrame, rows: np.ndarray, cols: np.ndarray) -> None:
+        m, e = true_modes(frame, DEFAULT_BANDWIDTH)
+        self.truth.append(frame.joints)
+        self.modes.append(m)
+        self.ends.append(e)
+        self.part_counts += np.bincount(frame.part[rows, cols], minlength=PART_COUNT + 1)
+
+    def learn(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(blend, push, part weights)."""
+        blend, push = learn_offsets(np.array(self.truth), np.array(self.modes),
+                                    np.array(self.ends))
+        return blend, push, part_weights(self.part_counts)
 
 
 def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOptions
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """The (blend, push) `train` learns with these motions, options and seed, without
-    growing the forest: the first tree's first frames are rendered again and the same pixels
-    drawn (so the random stream is the same), but no features are computed. For a change to
-    the proposals that leaves the forest as it is; a model whose offsets were relearned this
-    way is the model `train` gives with the same arguments."""
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (blend, push, part weights) `train` learns with these motions, options and seed,
+    without growing the forest: the first tree's first frames are rendered again and the
+    same pixels drawn (so the random stream is the same), but no features are computed. For
+    a change to the proposals that leaves the forest as it is; a model whose offsets were
+    relearned this way is the model `train` gives with the same arguments."""
     motions = load_motions(motion_paths)
-    return learn_offsets(*_offset_frames(motions, options, _tree_rng(options, 0)))
+    rng = _tree_rng(options, 0)
+    frames = training_frames(motions, options, rng)
+    learned = OffsetFrames()
+    for _ in range(min(options.frames, options.offset_frames)):
+        fr = next(frames)
+        learned.add(fr, *sample_pixels(fr, options.pixels_per_frame, rng))
+    return learned.learn()
 
 
 @dataclass
@@ -215,7 +248,7 @@ class GrownTree:
     estimator: object               # the fitted scikit-learn DecisionTreeClassifier
     pixels: int
     render_s: float
-    offsets: tuple | None           # tree 0: what `learn_offsets` learns from
+    offsets: OffsetFrames | None    # tree 0's: what the proposals' offsets are learned from
 
 
 def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, tree: int,
@@ -235,7 +268,7 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
     x = np.empty((options.frames * options.pixels_per_frame, options.pool), np.float32)
     y = np.empty(len(x), np.int64)
     filled = 0
-    truths, modes, ends = [], [], []
+    learned = OffsetFrames() if tree == 0 else None
     frames = training_frames(motions, options, rng)
     for i in range(options.frames):
         fr = next(frames)
@@ -244,11 +277,8 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
         x[filled:filled + len(rows)] = feature_matrix(depth_m, rows, cols, pool, fr.focal)
         y[filled:filled + len(rows)] = fr.part[rows, cols]
         filled += len(rows)
-        if tree == 0 and i < options.offset_frames:
-            m, e = true_modes(fr, DEFAULT_BANDWIDTH)
-            truths.append(fr.joints)
-            modes.append(m)
-            ends.append(e)
+        if learned is not None and i < options.offset_frames:
+            learned.add(fr, rows, cols)
         if (i + 1) % 500 == 0:
             say(f"tree {tree}: {i + 1}/{options.frames} frames rendered "
                 f"({time.perf_counter() - started:.0f} s)")
@@ -260,48 +290,85 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
                                  random_state=int(np.random.default_rng(
                                      [options.seed, 3, tree]).integers(2 ** 31)))
     est.fit(x, y)
-    offsets = (np.array(truths), np.array(modes), np.array(ends)) if tree == 0 else None
     say(f"tree {tree}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
-    return GrownTree(est, int(len(y)), render_s, offsets)
+    return GrownTree(est, int(len(y)), render_s, learned)
 
 
 def _say_on_stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
+def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike],
+                  options: TrainOptions) -> int:
+    """The number of trees `model` has, after checking that it was trained on the same
+    motions with the same options but fewer trees (so that its trees are the first of the
+    forest these options grow)."""
+    names = [os.path.basename(os.fspath(p)) for p in motion_paths]
+    if model.meta.get("trained_on") != names:
+        raise InputError("the model to extend was trained on other motions ("
+                         + ", ".join(model.meta.get("trained_on") or ["none recorded"]) + ")",
+                         hint="give the motions it was trained on, in the same order")
+    mine = _meta_options(options)
+    theirs = model.meta.get("options") or {}
+    differ = sorted(k for k in mine if k != "trees" and theirs.get(k) != mine[k])
+    if differ:
+        raise InputError("the model to extend was trained with other options ("
+                         + ", ".join(f"{k} {theirs.get(k)}" for k in differ) + ")",
+                         hint="give the options it was trained with to add trees to it")
+    if model.forest.trees >= options.trees:
+        raise InputError(f"the model to extend has {model.forest.trees} trees already",
+                         hint="give --trees more than that to add trees to it")
+    return model.forest.trees
+
+
+def _meta_options(options: TrainOptions) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()}
+
+
 def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
-          progress: Callable[[str], None] | None = None, jobs: int = 1) -> TrackerModel:
+          progress: Callable[[str], None] | None = None, jobs: int = 1,
+          extend: TrackerModel | None = None) -> TrackerModel:
     """Grow `options.trees` trees, each on its own frames, `jobs` at a time (each job holds
-    its tree's (pixels x pool) table in memory), and learn the proposals' offsets."""
+    its tree's (pixels x pool) table in memory), and learn the proposals' offsets. With
+    `extend`, a model these motions and options made with fewer trees, only the trees it
+    lacks are grown and added to it: a tree depends only on the seed and its own number, so
+    the result is the model growing them all in one run gives."""
     if importlib.util.find_spec("sklearn") is None:
         raise InputError("training needs scikit-learn, which is not installed",
                          hint="pip install scikit-learn (needed for training only)")
     started = time.perf_counter()
     load_motions(motion_paths)                  # bad motion files fail before any work
-    trees = range(options.trees)
+    first = 0 if extend is None else _trees_to_add(extend, motion_paths, options)
+    trees = range(first, options.trees)
     if jobs <= 1:
         grown = [grow_tree(motion_paths, options, k, progress) for k in trees]
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
-        with ProcessPoolExecutor(min(jobs, options.trees),
+        with ProcessPoolExecutor(min(jobs, len(trees)),
                                  mp_context=multiprocessing.get_context("spawn")) as ex:
             # a worker cannot be handed the caller's function: it says its progress on stderr
             say = _say_on_stderr if progress else None
             futures = [ex.submit(grow_tree, motion_paths, options, k, say) for k in trees]
             grown = [f.result() for f in futures]
-    blend, push = learn_offsets(*grown[0].offsets)
     took = time.perf_counter() - started
     meta = {
         "trained_on": [os.path.basename(os.fspath(p)) for p in motion_paths],
-        "options": {k: (list(v) if isinstance(v, tuple) else v)
-                    for k, v in asdict(options).items()},
+        "options": _meta_options(options),
         "pixels": sum(g.pixels for g in grown),
         "render_s": round(sum(g.render_s for g in grown), 1), "train_s": round(took, 1),
     }
     estimators = [g.estimator for g in grown]
     forest = forest_from_sklearn(estimators, [e.classes_ for e in estimators],
-                                 PART_COUNT + 1, offset_pool(options), meta)
+                                 PART_COUNT + 1, offset_pool(options))
+    if extend is None:
+        blend, push, weight = grown[0].offsets.learn()
+    else:
+        blend, push, weight = extend.blend, extend.push_m, extend.part_weight
+        forest = concatenate([extend.forest, forest])
+        for key in ("pixels", "render_s", "train_s"):     # over both runs
+            meta[key] = round(meta[key] + extend.meta.get(key, 0), 1)
+    forest.meta = dict(meta, depth=forest.depth)
     if progress:
         progress(f"done in {took:.0f} s: {len(forest.feature)} nodes")
-    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, meta)
+    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, weight, meta)

@@ -48,6 +48,16 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     leaves = len(ma.forest.leaf_probs)
     np.testing.assert_array_equal(mc.forest.leaf_probs[:leaves], ma.forest.leaf_probs)
     np.testing.assert_array_equal(mc.push_m, ma.push_m)
+    # so a forest grows in stages: the 2-tree model extended to 3 is the 3-tree model
+    d = tmp_path / "d.npz"
+    assert main(args + ["--trees", "3", "--extend", str(a), "-o", str(d)]) == 0
+    md = TrackerModel.load(d)
+    for k, v in mc.forest.arrays().items():
+        np.testing.assert_array_equal(md.forest.arrays()[k], v)
+    np.testing.assert_array_equal(md.push_m, mc.push_m)
+    np.testing.assert_array_equal(md.blend, mc.blend)
+    np.testing.assert_array_equal(md.part_weight, mc.part_weight)
+    assert md.meta["options"] == mc.meta["options"] and md.forest.depth == mc.forest.depth
     # and a tree differs from the next (its own frames, its own random features)
     assert not np.array_equal(ma.forest.feature[:ma.forest.roots[1]][:50],
                               ma.forest.feature[ma.forest.roots[1]:][:50])
@@ -59,9 +69,11 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     from kiosk_mocap.tracking.training import TrainOptions, relearn_offsets
     opts = TrainOptions(**{k: tuple(v) if isinstance(v, list) else v
                            for k, v in ma.meta["options"].items()})
-    blend, push = relearn_offsets([TRAIN], opts)
+    blend, push, weight = relearn_offsets([TRAIN], opts)
     np.testing.assert_array_equal(push, ma.push_m)
     np.testing.assert_array_equal(blend, ma.blend)
+    np.testing.assert_array_equal(weight, ma.part_weight)
+    assert weight[0] == 1.0 and not np.allclose(weight, 1.0)   # no pixel is background
     # the run-time tracker loads and runs a model without importing scikit-learn
     code = ("import sys, numpy as np\n"
             "from kiosk_mocap.tracking.model import TrackerModel\n"
@@ -72,6 +84,23 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
             "for _ in range(3): t.update(np.full((240, 320), 3000, np.uint16))\n"
             "assert 'sklearn' not in sys.modules, 'sklearn imported'\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("change, message", [
+    (["--trees", "2"], "has 2 trees already"),
+    (["--trees", "3", "--seed", "6"], "other options (seed 5)"),
+    (["--trees", "3", "--motions", str(WALK)], "other motions (cmu_01_02.bvh)"),
+])
+def test_extend_refuses_a_model_it_would_not_reproduce(tmp_path, capsys, change, message):
+    pytest.importorskip("sklearn")
+    a, out = tmp_path / "a.npz", tmp_path / "out.npz"
+    args = ["train-tracker", "--motions", str(TRAIN), "--frames", "6", "--pixels", "30",
+            "--depth", "4", "--pool", "20", "--tried", "5", "--seed", "5", "--quiet"]
+    assert main(args + ["--trees", "2", "-o", str(a)]) == 0
+    capsys.readouterr()
+    assert main(args + change + ["--extend", str(a), "-o", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / ".out.npz.part").exists()
 
 
 def test_shipped_model_is_small_and_loads():

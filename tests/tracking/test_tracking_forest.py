@@ -130,6 +130,22 @@ def test_model_round_trip_and_bad_files(tmp_path):
                                forest.predict(dm, rows, cols, 100.0), atol=2e-3)
     np.testing.assert_allclose(back.push_m, model.push_m)
     assert back.meta["note"] == "test"
+    np.testing.assert_array_equal(back.part_weight, np.ones(32))     # none given: ones
+    # part weights: each probability times its part's weight, rows summing to 1 again
+    weight = np.ones(32)
+    weight[[3, 7]] = 4.0, 0.5
+    model.part_weight = weight
+    model.save(path)
+    back = TrackerModel.load(path)
+    np.testing.assert_array_equal(back.part_weight, weight)
+    p = back.forest.predict(dm, rows, cols, 100.0).astype(np.float64)
+    expect = p * weight / (p * weight).sum(axis=1, keepdims=True)
+    np.testing.assert_allclose(back.part_probabilities(dm, rows, cols, 100.0), expect,
+                               rtol=1e-5, atol=1e-7)
+    model.part_weight = np.ones(5)
+    model.save(path)
+    with pytest.raises(InputError, match="part weights"):
+        TrackerModel.load(path)
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a model")
     with pytest.raises(InputError):
@@ -157,3 +173,14 @@ def test_node_table_threshold_decides_float32_features_as_the_float64_one():
         values = np.array([np.nextafter(near, np.float32(-np.inf)), near,
                            np.nextafter(near, np.float32(np.inf))], np.float32)
         np.testing.assert_array_equal(values <= t, values.astype(np.float64) <= th)
+
+
+def test_part_weights_by_hand():
+    from kiosk_mocap.tracking.training import part_weights
+    counts = np.array([0, 10, 30, 60])
+    # shares 0.1, 0.3, 0.6; to the power -1: 10, 3.33, 1.67, mean 5; an unseen part keeps 1
+    np.testing.assert_allclose(part_weights(counts, balance=1.0), [1.0, 2.0, 2 / 3, 1 / 3])
+    np.testing.assert_allclose(part_weights(counts, balance=0.0), 1.0)
+    half = part_weights(counts, balance=0.5)
+    np.testing.assert_allclose(half[1:] / half[1:].mean(), half[1:])
+    np.testing.assert_allclose(half[1] / half[3], np.sqrt(6.0))
