@@ -16,9 +16,9 @@ modes, at a share learned in training.
 
 Every seed's mode of a joint also comes out (`Proposals.candidates`): where the densest mode
 does not fit the skeleton, the fit may take one of the others. For the fit's left/right
-decision two more things come out: for every limb pair (`PAIRS`)
-the two strongest distinct modes of both sides' parts pooled ("side-blind"), and the
-direction to the performer's left from the torso's shape (`side_axis`).
+decision two more things come out: for every limb pair (`PAIRS`) the two strongest distinct
+modes of both sides' parts pooled ("side-blind"), and the direction to the performer's left
+from the torso's shape (`side_axis`).
 """
 
 from __future__ import annotations
@@ -60,6 +60,13 @@ class Proposals:
     # its density as a share of the joint's densest mode: the fit's second choices
     candidates: np.ndarray | None = None      # (20, K, 3)
     candidate_share: np.ndarray | None = None  # (20, K) in 0..1
+
+
+def push_in(modes: np.ndarray, push_m: np.ndarray) -> np.ndarray:
+    """Surface points (J, ..., 3) moved away from the sensor along their rays by push_m (J,)
+    of depth each."""
+    push = np.reshape(push_m, (len(push_m),) + (1,) * (modes.ndim - 1))
+    return modes * ((modes[..., 2:3] + push) / modes[..., 2:3])
 
 
 def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
@@ -239,7 +246,7 @@ def pair_candidates(points: np.ndarray, seed_modes: np.ndarray, seed_dens: np.nd
         conf = sl + sr
         left = np.where(conf > 0, sl / np.maximum(conf, 1e-12), 0.5)
     push = 0.5 * (push_m[PAIRS] + push_m[PAIR_RIGHT])
-    pushed = modes * ((modes[..., 2:3] + push[:, None, None]) / modes[..., 2:3])
+    pushed = push_in(modes, push)
     return pushed, conf, left
 
 
@@ -321,13 +328,12 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
         line = ends[:, 0] + np.nan_to_num(a)[:, None] * (ends[:, 1] - ends[:, 0])
         good = np.isfinite(line).all(axis=1) & np.isfinite(a)
         modes[_BOUNDARY_JOINTS[good]] = line[good]
-    pushed = modes * ((modes[:, 2:3] + push_m[:, None]) / modes[:, 2:3])
+    pushed = push_in(modes, push_m)
     pm, pc, pl = pair_candidates(points, seed_modes[rows:], seed_dens[rows:], wl, wr, pair_bw,
                                  push_m)
     side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
                      pushed[JOINT_NAMES.index("ShoulderCenter")])
-    cand = seed_modes[:JOINT_COUNT]
-    cand = cand * ((cand[..., 2:3] + push_m[:, None, None]) / cand[..., 2:3])
+    cand = push_in(seed_modes[:JOINT_COUNT], push_m)
     dens = seed_dens[:JOINT_COUNT]
     share = dens / np.maximum(dens.max(axis=1, keepdims=True), 1e-300)
     return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share)
