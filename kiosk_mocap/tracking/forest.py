@@ -143,42 +143,32 @@ def forest_from_sklearn(estimators, classes, n_classes: int, pool: np.ndarray,
     """Convert fitted sklearn DecisionTreeClassifiers (classes: for each, the labels of its
     columns, as a tree grown alone knows only the labels it saw) into a Forest with
     `n_classes` columns (label k in column k)."""
-    feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
-    base = 0
-    leaves = 0
-    depth = 0
-    for est, labels in zip(estimators, classes):
-        t = est.tree_
-        is_leaf = t.children_left < 0
-        feature.append(np.where(is_leaf, -1, t.feature).astype(np.int32))
-        threshold.append(np.where(is_leaf, 0.0, t.threshold))
-        left.append(np.where(is_leaf, -1, t.children_left + base).astype(np.int32))
-        right.append(np.where(is_leaf, -1, t.children_right + base).astype(np.int32))
-        idx = np.full(t.node_count, -1, np.int32)
-        k = np.flatnonzero(is_leaf)
-        idx[k] = leaves + np.arange(len(k))
-        leaf.append(idx)
-        v = t.value[k, 0, :].astype(np.float64)
-        v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-12)
-        full = np.zeros((len(k), n_classes), np.float32)
-        full[:, np.asarray(labels, dtype=np.int64)] = v
-        probs.append(full)
-        roots.append(base)
-        base += t.node_count
-        leaves += len(k)
-        depth = max(depth, int(t.max_depth))
-    meta = dict(meta or {})
-    meta["depth"] = depth
-    return forest_from_arrays({"pool": pool, "feature": np.concatenate(feature),
-                               "threshold": np.concatenate(threshold),
-                               "left": np.concatenate(left), "right": np.concatenate(right),
-                               "leaf": np.concatenate(leaf), "leaf_probs": np.concatenate(probs),
-                               "roots": np.array(roots, np.int32)}, meta)
+    return concatenate([_tree_from_sklearn(est, labels, n_classes, pool)
+                        for est, labels in zip(estimators, classes)], meta)
+
+
+def _tree_from_sklearn(est, labels, n_classes: int, pool: np.ndarray) -> Forest:
+    t = est.tree_
+    is_leaf = t.children_left < 0
+    leaf = np.full(t.node_count, -1, np.int32)
+    k = np.flatnonzero(is_leaf)
+    leaf[k] = np.arange(len(k))
+    v = t.value[k, 0, :].astype(np.float64)
+    v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-12)
+    probs = np.zeros((len(k), n_classes), np.float32)
+    probs[:, np.asarray(labels, dtype=np.int64)] = v
+    return forest_from_arrays({
+        "pool": pool, "feature": np.where(is_leaf, -1, t.feature).astype(np.int32),
+        "threshold": np.where(is_leaf, 0.0, t.threshold),
+        "left": np.where(is_leaf, -1, t.children_left).astype(np.int32),
+        "right": np.where(is_leaf, -1, t.children_right).astype(np.int32),
+        "leaf": leaf, "leaf_probs": probs, "roots": np.zeros(1, np.int32)},
+        {"depth": int(t.max_depth)})
 
 
 def concatenate(forests: Sequence[Forest], meta: dict | None = None) -> Forest:
     """One forest of all the trees of `forests` in order (they share the offset pool and the
-    classes): the forest `forest_from_sklearn` makes of all their trees at once."""
+    classes)."""
     feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
     base = leaves = 0
     for f in forests:
