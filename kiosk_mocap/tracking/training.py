@@ -303,13 +303,16 @@ def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike]
     """The number of trees `model` has, after checking that it was trained on the same
     motions with the same options but fewer trees (so that its trees are the first of the
     forest these options grow)."""
+    theirs = model.meta.get("options")
+    if not isinstance(theirs, dict) or "trained_on" not in model.meta:
+        raise InputError("the model to extend does not say how it was trained",
+                         hint="extend only a model train-tracker wrote")
     names = [os.path.basename(os.fspath(p)) for p in motion_paths]
     if model.meta.get("trained_on") != names:
         raise InputError("the model to extend was trained on other motions ("
                          + ", ".join(model.meta.get("trained_on") or ["none recorded"]) + ")",
                          hint="give the motions it was trained on, in the same order")
     mine = _meta_options(options)
-    theirs = model.meta.get("options") or {}
     differ = sorted(k for k in mine if k != "trees" and theirs.get(k) != mine[k])
     if differ:
         raise InputError("the model to extend was trained with other options ("

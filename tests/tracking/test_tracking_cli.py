@@ -90,6 +90,7 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     (["--trees", "2"], "has 2 trees already"),
     (["--trees", "3", "--seed", "6"], "other options (seed 5)"),
     (["--trees", "3", "--motions", str(WALK)], "other motions (cmu_01_02.bvh)"),
+    (["--trees", "3"], "does not say how it was trained"),
 ])
 def test_extend_refuses_a_model_it_would_not_reproduce(tmp_path, capsys, change, message):
     pytest.importorskip("sklearn")
@@ -97,6 +98,10 @@ def test_extend_refuses_a_model_it_would_not_reproduce(tmp_path, capsys, change,
     args = ["train-tracker", "--motions", str(TRAIN), "--frames", "6", "--pixels", "30",
             "--depth", "4", "--pool", "20", "--tried", "5", "--seed", "5", "--quiet"]
     assert main(args + ["--trees", "2", "-o", str(a)]) == 0
+    if "how it was trained" in message:                 # a model file with no training record
+        m = TrackerModel.load(a)
+        m.meta, m.forest.meta = {}, {}
+        m.save(a)
     capsys.readouterr()
     assert main(args + change + ["--extend", str(a), "-o", str(out)]) == 2
     assert message in capsys.readouterr().err
