@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -71,8 +73,12 @@ class TrackerModel:
                 arrays = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise InputError("no such model file", path) from None
-        except (OSError, ValueError) as exc:
-            raise InputError(f"is not a tracker model ({exc})", path) from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # numpy's own words for a file that is no .npz advise loading it unsafely
+            why = exc.strerror if isinstance(exc, OSError) and exc.strerror else \
+                "not a complete .npz of plain arrays"
+            raise InputError(f"is not a tracker model ({why})", path,
+                             hint="give a model file train-tracker wrote") from None
         try:
             meta = json.loads(str(arrays.pop("meta")))
             if meta.get("format") != FORMAT:

@@ -148,7 +148,21 @@ def test_model_round_trip_and_bad_files(tmp_path):
         TrackerModel.load(path)
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a model")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError) as err:
+        TrackerModel.load(bad)
+    assert "allow_pickle" not in str(err.value)          # no advice to load it unsafely
+    # a good model cut short, and one with bytes of a member damaged
+    model.part_weight = weight
+    model.save(path)
+    whole = path.read_bytes()
+    bad.write_bytes(whole[:len(whole) // 2])
+    with pytest.raises(InputError, match="not a complete .npz"):
+        TrackerModel.load(bad)
+    damaged = bytearray(whole)
+    mid = len(damaged) // 2
+    damaged[mid:mid + 400] = bytes(b ^ 0x5A for b in damaged[mid:mid + 400])
+    bad.write_bytes(bytes(damaged))
+    with pytest.raises(InputError, match="not a complete .npz"):
         TrackerModel.load(bad)
     with pytest.raises(InputError):
         TrackerModel.load(tmp_path / "missing.npz")
