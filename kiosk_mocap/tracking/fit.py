@@ -107,7 +107,7 @@ def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.
 
 @dataclass
 class FitConfig:
-    min_confidence_m2: float = 0.0015
+    min_confidence_m2: float = 0.001
     length_ratio: tuple[float, float] = (0.65, 1.35)
     length_slack_m: float = 0.06
     max_stale: int = 8
