@@ -2,7 +2,8 @@
 
 The model is plain arrays (no scikit-learn at run time): all trees' nodes in one table,
 `feature[n]` (an index into the offset pool, -1 at a leaf), `threshold[n]`, `left[n]`,
-`right[n]`, `leaf[n]` (a row of `leaf_probs` at a leaf), and one root per tree. A pixel goes
+`right[n]`, `leaf[n]` (a row of `leaf_probs` at a leaf, leaves numbered in node order),
+and one root per tree. A pixel goes
 left when its feature is <= the threshold, as scikit-learn's trees do.
 
 `Forest.predict` walks every pixel down every tree at once, one level per step, and at each
@@ -21,6 +22,15 @@ import numpy as np
 from .features import flat_image, pixel_scale, probe_features
 
 FORMAT = "kiosk-mocap tracker model 1"
+
+
+def walk_thresholds(threshold: np.ndarray) -> np.ndarray:
+    """float32 thresholds that decide every float32 feature as the float64 ones do (as
+    scikit-learn's do): the largest float32 not above each."""
+    thr = np.asarray(threshold, np.float64).astype(np.float32)
+    over = thr.astype(np.float64) > threshold
+    thr[over] = np.nextafter(thr[over], np.float32(-np.inf))
+    return thr
 
 
 @dataclass
@@ -49,14 +59,10 @@ class Forest:
         """(nodes, 8) float32, everything a walker needs at a node in one 32-byte row (one
         memory fetch per node visited, where separate arrays cost one each): the offset pair
         u_x, u_y, v_x, v_y; the threshold; and, as int32 bits, left, right and the feature
-        (-1 at a leaf). The threshold is the largest float32 not above scikit-learn's
-        float64 one, so `f <= threshold` decides every float32 feature as sklearn does."""
+        (-1 at a leaf); the threshold as `walk_thresholds` gives it."""
         t = np.zeros((len(self.feature), 8), np.float32)
         t[:, :4] = self.pool[np.maximum(self.feature, 0)]
-        thr = self.threshold.astype(np.float32)
-        over = thr.astype(np.float64) > self.threshold
-        thr[over] = np.nextafter(thr[over], np.float32(-np.inf))
-        t[:, 4] = thr
+        t[:, 4] = walk_thresholds(self.threshold)
         bits = t.view(np.int32)
         bits[:, 5], bits[:, 6], bits[:, 7] = self.left, self.right, self.feature
         return t
@@ -104,8 +110,15 @@ class Forest:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"pool": self.pool, "feature": self.feature, "threshold": self.threshold,
-                "left": self.left, "right": self.right, "leaf": self.leaf,
-                "leaf_probs": self.leaf_probs, "roots": self.roots}
+                "left": self.left, "right": self.right, "leaf_probs": self.leaf_probs,
+                "roots": self.roots}
+
+
+def leaf_numbers(feature: np.ndarray) -> np.ndarray:
+    """(nodes,) each leaf's row in `leaf_probs`, -1 at a split: leaves are numbered in node
+    order, tree after tree, so a model file need not hold them."""
+    is_leaf = feature < 0
+    return np.where(is_leaf, np.cumsum(is_leaf) - 1, -1).astype(np.int32)
 
 
 def forest_from_arrays(arrays: dict, meta: dict) -> Forest:
@@ -114,7 +127,7 @@ def forest_from_arrays(arrays: dict, meta: dict) -> Forest:
                threshold=np.asarray(arrays["threshold"], np.float64),
                left=np.asarray(arrays["left"], np.int32),
                right=np.asarray(arrays["right"], np.int32),
-               leaf=np.asarray(arrays["leaf"], np.int32),
+               leaf=leaf_numbers(np.asarray(arrays["feature"])),
                leaf_probs=np.asarray(arrays["leaf_probs"], np.float32),
                roots=np.asarray(arrays["roots"], np.int32),
                depth=int(meta.get("depth", 0)), meta=meta)
@@ -132,8 +145,8 @@ def _check(f: Forest) -> None:
     for a in (f.left, f.right):
         if np.any((a[split] < 0) | (a[split] >= n)):
             raise ValueError("a node points outside the tree")
-    if np.any((f.leaf[~split] < 0) | (f.leaf[~split] >= len(f.leaf_probs))):
-        raise ValueError("a leaf has no distribution")
+    if np.count_nonzero(~split) != len(f.leaf_probs):
+        raise ValueError("not as many leaf distributions as leaves")
     if np.any((f.roots < 0) | (f.roots >= n)):
         raise ValueError("a root outside the tree")
 
@@ -150,9 +163,7 @@ def forest_from_sklearn(estimators, classes, n_classes: int, pool: np.ndarray,
 def _tree_from_sklearn(est, labels, n_classes: int, pool: np.ndarray) -> Forest:
     t = est.tree_
     is_leaf = t.children_left < 0
-    leaf = np.full(t.node_count, -1, np.int32)
     k = np.flatnonzero(is_leaf)
-    leaf[k] = np.arange(len(k))
     v = t.value[k, 0, :].astype(np.float64)
     v = v / np.maximum(v.sum(axis=1, keepdims=True), 1e-12)
     probs = np.zeros((len(k), n_classes), np.float32)
@@ -162,15 +173,15 @@ def _tree_from_sklearn(est, labels, n_classes: int, pool: np.ndarray) -> Forest:
         "threshold": np.where(is_leaf, 0.0, t.threshold),
         "left": np.where(is_leaf, -1, t.children_left).astype(np.int32),
         "right": np.where(is_leaf, -1, t.children_right).astype(np.int32),
-        "leaf": leaf, "leaf_probs": probs, "roots": np.zeros(1, np.int32)},
+        "leaf_probs": probs, "roots": np.zeros(1, np.int32)},
         {"depth": int(t.max_depth)})
 
 
 def concatenate(forests: Sequence[Forest], meta: dict | None = None) -> Forest:
     """One forest of all the trees of `forests` in order (they share the offset pool and the
     classes)."""
-    feature, threshold, left, right, leaf, probs, roots = [], [], [], [], [], [], []
-    base = leaves = 0
+    feature, threshold, left, right, probs, roots = [], [], [], [], [], []
+    base = 0
     for f in forests:
         if not np.array_equal(f.pool, forests[0].pool) or f.classes != forests[0].classes:
             raise ValueError("forests with different offset pools or classes")
@@ -179,15 +190,13 @@ def concatenate(forests: Sequence[Forest], meta: dict | None = None) -> Forest:
         threshold.append(f.threshold)
         left.append(np.where(split, f.left + base, -1).astype(np.int32))
         right.append(np.where(split, f.right + base, -1).astype(np.int32))
-        leaf.append(np.where(split, -1, f.leaf + leaves).astype(np.int32))
         probs.append(f.leaf_probs)
         roots.append(f.roots + base)
         base += len(f.feature)
-        leaves += len(f.leaf_probs)
     meta = dict(meta or {})
     meta["depth"] = max(f.depth for f in forests)
     return forest_from_arrays({"pool": forests[0].pool, "feature": np.concatenate(feature),
                                "threshold": np.concatenate(threshold),
                                "left": np.concatenate(left), "right": np.concatenate(right),
-                               "leaf": np.concatenate(leaf), "leaf_probs": np.concatenate(probs),
+                               "leaf_probs": np.concatenate(probs),
                                "roots": np.concatenate(roots).astype(np.int32)}, meta)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT
-from .forest import FORMAT, Forest, forest_from_arrays
+from .forest import FORMAT, Forest, forest_from_arrays, walk_thresholds
 from .proposals import DEFAULT_BANDWIDTH, no_blend
 
 SHIPPED = Path(__file__).resolve().parent.parent / "data" / "tracker-model.npz"
@@ -53,6 +53,8 @@ class TrackerModel:
         path = Path(path)
         arrays = self.forest.arrays()
         arrays["leaf_probs"] = arrays["leaf_probs"].astype(np.float16)
+        # the thresholds the walk uses: the same decisions in half the bytes
+        arrays["threshold"] = walk_thresholds(arrays["threshold"])
         meta = dict(self.forest.meta, **self.meta)
         meta.update(format=FORMAT, depth=self.forest.depth)
         buf = io.BytesIO()

@@ -43,7 +43,7 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     # two trees are the 2-tree run's, node for node
     nodes = mc.forest.roots[2]
     assert nodes == len(ma.forest.feature) and mc.forest.trees == 3
-    for k in ("feature", "threshold", "left", "right", "leaf"):
+    for k in ("feature", "threshold", "left", "right"):
         np.testing.assert_array_equal(mc.forest.arrays()[k][:nodes], ma.forest.arrays()[k])
     leaves = len(ma.forest.leaf_probs)
     np.testing.assert_array_equal(mc.forest.leaf_probs[:leaves], ma.forest.leaf_probs)

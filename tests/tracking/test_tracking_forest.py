@@ -126,6 +126,11 @@ def test_model_round_trip_and_bad_files(tmp_path):
     model.save(path)
     back = TrackerModel.load(path)
     np.testing.assert_array_equal(back.forest.feature, forest.feature)
+    # the file holds the walk's float32 thresholds: every pixel reaches the same leaves
+    with np.load(path) as z:
+        assert z["threshold"].dtype == np.float32
+    np.testing.assert_array_equal(back.forest.leaves(dm, rows, cols, 100.0),
+                                  forest.leaves(dm, rows, cols, 100.0))
     np.testing.assert_allclose(back.forest.predict(dm, rows, cols, 100.0),
                                forest.predict(dm, rows, cols, 100.0), atol=2e-3)
     np.testing.assert_allclose(back.push_m, model.push_m)
@@ -163,6 +168,12 @@ def test_model_round_trip_and_bad_files(tmp_path):
     damaged[mid:mid + 400] = bytes(b ^ 0x5A for b in damaged[mid:mid + 400])
     bad.write_bytes(bytes(damaged))
     with pytest.raises(InputError, match="not a complete .npz"):
+        TrackerModel.load(bad)
+    # a leaf distribution missing: the leaves would be read off by one
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    np.savez(bad, **dict(arrays, leaf_probs=arrays["leaf_probs"][:-1]))
+    with pytest.raises(InputError, match="not as many leaf distributions as leaves"):
         TrackerModel.load(bad)
     with pytest.raises(InputError):
         TrackerModel.load(tmp_path / "missing.npz")
