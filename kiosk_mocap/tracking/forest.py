@@ -3,8 +3,8 @@
 The model is plain arrays (no scikit-learn at run time): all trees' nodes in one table,
 `feature[n]` (an index into the offset pool, -1 at a leaf), `threshold[n]`, `left[n]`,
 `right[n]`, `leaf[n]` (a row of `leaf_probs` at a leaf, leaves numbered in node order),
-and one root per tree. A pixel goes
-left when its feature is <= the threshold, as scikit-learn's trees do.
+and one root per tree. A pixel goes left when its feature is <= the threshold, as
+scikit-learn's trees do.
 
 `Forest.predict` walks every pixel down every tree at once, one level per step, and at each
 step evaluates for each pixel only the one feature of the node it is at: a pixel never sees
@@ -116,7 +116,8 @@ class Forest:
 
 def leaf_numbers(feature: np.ndarray) -> np.ndarray:
     """(nodes,) each leaf's row in `leaf_probs`, -1 at a split: leaves are numbered in node
-    order, tree after tree, so a model file need not hold them."""
+    order, tree after tree, so a model file need not hold them (older files do, the same
+    numbers, and they are not read)."""
     is_leaf = feature < 0
     return np.where(is_leaf, np.cumsum(is_leaf) - 1, -1).astype(np.int32)
 

@@ -131,6 +131,14 @@ def test_model_round_trip_and_bad_files(tmp_path):
         assert z["threshold"].dtype == np.float32
     np.testing.assert_array_equal(back.forest.leaves(dm, rows, cols, 100.0),
                                   forest.leaves(dm, rows, cols, 100.0))
+    # a file of before (float64 thresholds, leaf numbers stored) loads to the same forest
+    with np.load(path) as z:
+        older = dict({k: z[k] for k in z.files}, threshold=forest.threshold, leaf=forest.leaf)
+    np.savez_compressed(tmp_path / "older.npz", **older)
+    old = TrackerModel.load(tmp_path / "older.npz").forest
+    np.testing.assert_array_equal(old.node_table.view(np.int32),
+                                  back.forest.node_table.view(np.int32))
+    np.testing.assert_array_equal(old.leaf, forest.leaf)
     np.testing.assert_allclose(back.forest.predict(dm, rows, cols, 100.0),
                                forest.predict(dm, rows, cols, 100.0), atol=2e-3)
     np.testing.assert_allclose(back.push_m, model.push_m)
