@@ -4,10 +4,10 @@
 
 A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away, the
 empty room first so the segmentation learns its background. Per frame, one core
-(OMP_NUM_THREADS=1): the whole tracker (segmentation, forest, proposals, fit, filter) and the
-segmentation alone (a second Segmenter on the same frames, in the same process), median ms
-per frame, with the stages' share (forest, proposals, fit) timed inside the tracker. The
-issue's target: a median of at most 15 ms per frame for the whole tracker.
+(OMP_NUM_THREADS=1): the whole tracker (segmentation, forest, prior, proposals, fit, filter)
+and the segmentation alone (a second Segmenter on the same frames, in the same process),
+median ms per frame, with the stages' share (forest, prior, proposals, fit) timed inside the
+tracker. The issue's target: a median of at most 15 ms per frame for the whole tracker.
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ def main() -> None:
     alone = Segmenter(tracker.intrinsics)
     forest_t = Stopwatch(model.forest.predict)
     model.forest.predict = forest_t
+    prior_t = Stopwatch(tracker_mod.skeleton_prior)
+    tracker_mod.skeleton_prior = prior_t
     prop_t = Stopwatch(proposals_mod.propose)
     tracker_mod.propose = prop_t
     fit_t = Stopwatch(tracker.fit.update)
@@ -92,7 +94,8 @@ def main() -> None:
           f"one core: {tr * 1e3:.1f} ms/frame median (p90 {np.percentile(track, 90) * 1e3:.1f}); "
           f"segmentation alone {sg * 1e3:.2f} ms; ratio {tr / sg:.1f}x   target <= 15 ms")
     print(f"  inside the tracker (median per frame): forest {med(forest_t.times) * 1e3:.1f} ms, "
-          f"proposals {med(prop_t.times) * 1e3:.1f} ms, fit {med(fit_t.times) * 1e3:.2f} ms; "
+          f"prior {med(prior_t.times) * 1e3:.2f} ms, proposals {med(prop_t.times) * 1e3:.1f} ms, "
+          f"fit {med(fit_t.times) * 1e3:.2f} ms; "
           f"pixels classified {out.pixels} in the last frame")
 
 

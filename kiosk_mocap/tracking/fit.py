@@ -145,13 +145,14 @@ class SkeletonFit:
         self.lengths = np.full(JOINT_COUNT, np.nan)          # bone to the parent, per child
         self._samples: list[list[float]] = [[] for _ in range(JOINT_COUNT)]
         self.previous: np.ndarray | None = None
+        self.earlier: np.ndarray | None = None               # the frame before previous
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
         self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
         self._last_proposals = np.full((2, JOINT_COUNT, 3), np.nan)   # previous, the one before
 
     def lose(self) -> None:
         """The person is gone for this frame: no prior from the previous one (lengths stay)."""
-        self.previous = None
+        self.previous = self.earlier = None
         self.previous_states[:] = TrackingState.NOT_TRACKED
         self._last_proposals[:] = np.nan
 
@@ -292,7 +293,7 @@ class SkeletonFit:
         pos[states == TrackingState.NOT_TRACKED] = np.nan
         self._learn(pos, states)
         self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
-        self.previous = pos.copy()
+        self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
         return pos, self._reported(states, prop, conf, pos)
 

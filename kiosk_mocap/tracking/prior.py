@@ -1,18 +1,23 @@
-"""The last frame's skeleton as a prior on the limb pixels' parts.
+"""The last frames' skeleton as a prior on the limb pixels' parts.
 
 The forest labels every pixel on its own, and what it confuses most is which limb a pixel is
 on: the left shin or the right, the hand or the forearm next to it. The skeleton fitted a
-frame ago (33 ms at 30 Hz) knows where each limb was. Every limb part lies along a bone
-(`PART_BONES`: an upper arm between shoulder and elbow; a joint's own part, the elbow, at
-the joint), so a pixel's limb-part probabilities are each multiplied by
-exp(-d^2 / 2 sigma^2) + floor, d the pixel's distance from that part's bone in the last
-skeleton, and scaled back to the pixel's limb total: how much of a pixel is limb at all stays
-the forest's, only which limb part is shared out anew. The floor keeps the forest able to
-overrule the prior where the skeleton has moved on or was wrong: a part the forest is more
-than (1 + floor) / floor = 21 times surer of wins even against a bone right on the pixel. Torso and head parts are left alone.
+frame ago (33 ms at 30 Hz) knows where each limb was, and the one before it which way it was
+going: the prior is the last skeleton moved on by half its last step (`predict`). Every limb
+part lies along a bone (`LIMB_PARTS`, `BONE_START`, `BONE_END`: an upper arm between
+shoulder and elbow; a joint's own part, the elbow, at the joint), so each of a pixel's
+limb-part probabilities is multiplied by exp(-d^2 / 2 sigma^2) + floor, d the pixel's
+distance from that part's bone in the prior skeleton, and the pixel's limb parts are scaled
+back to their total: how much of a pixel is limb at all stays the forest's, only which limb
+part is shared out anew. Torso and head parts are left alone. The floor keeps the forest
+able to overrule the prior where the skeleton has moved on or was wrong: a part the forest
+is more than (1 + floor) / floor = 21 times surer of wins even against a bone right on the
+pixel.
 
 On the development sets (docs/tracking.md) sigma 0.1 m and floor 0.05 were best of
-0.07-0.2 m and 0.01-0.3 on both the held-out cmu_01 walks and the MSRC-12 takes.
+0.07-0.2 m and 0.01-0.3 on both the held-out cmu_01 walks and the MSRC-12 takes; half a
+step ahead gained on both, at their own speed and played three times as fast; a whole step
+lost on MSRC-12 (it follows the fit's jitter).
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from ..skeleton import JOINT_INDEX
 
 SIGMA_M = 0.1
 FLOOR = 0.05
+LEAD = 0.5
 
 # part name (with {side}) -> the bone it lies along, by joint names (with {Side})
 _BONES = {
@@ -44,6 +50,16 @@ _ROWS = [(PART[p.format(side=s)], JOINT_INDEX[a.format(Side=s.title())],
          for s in ("left", "right") for p, (a, b) in _BONES.items()]
 # (22,) each limb part's label and the joints at the two ends of its bone
 LIMB_PARTS, BONE_START, BONE_END = (np.array(c, dtype=np.int64) for c in zip(*_ROWS))
+
+
+def predict(previous: np.ndarray | None, earlier: np.ndarray | None, lead: float = LEAD
+            ) -> np.ndarray | None:
+    """The skeleton (20, 3) expected now from the last two: previous + lead * (previous -
+    earlier) where both frames have the joint, previous elsewhere (nan where it has none)."""
+    if previous is None or earlier is None:
+        return previous
+    step = previous - earlier
+    return np.where(np.isfinite(step), previous + lead * step, previous)
 
 
 def squared_bone_distances(points: np.ndarray, start: np.ndarray, end: np.ndarray

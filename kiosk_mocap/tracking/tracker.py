@@ -4,10 +4,10 @@ Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a 
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
 path-only), whose part probabilities are weighted against the parts' rarity in training
 (`TrackerModel.part_probabilities`); the limb parts' probabilities are shared out anew by
-the last frame's skeleton (`prior.skeleton_prior`); `proposals.propose` turns them into joint proposals;
-`fit.resolve_sides` puts the limbs' left and right right by where they lie across the torso;
-the `SkeletonFit` assembles the skeleton with its tracking states; the SDK's joint filter
-smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
+the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
+turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
+where they lie across the torso; the `SkeletonFit` assembles the skeleton with its tracking
+states; the SDK's joint filter smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
 SDK tracked skeletons on 320x240 depth.
 """
 
@@ -24,7 +24,7 @@ from ..skeleton import JOINT_COUNT, TrackingState
 from .features import person_depth, pixel_points
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
-from .prior import skeleton_prior
+from .prior import predict, skeleton_prior
 from .proposals import PAIR_RIGHT, PAIRS, propose
 from .segmentation import Segmenter
 from .smoothing import PRESETS, JointFilter, SmoothParameters
@@ -113,7 +113,7 @@ class Tracker:
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
         points, probs, step = self.classify(d, mask)
         if self.use_prior:
-            probs = skeleton_prior(points, probs, self.fit.previous)
+            probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,

@@ -11,7 +11,7 @@ from kiosk_mocap.body.stage import StageOptions, build_sequence
 from kiosk_mocap.skeleton import JOINT_INDEX
 from kiosk_mocap.tracking.features import pixel_points
 from kiosk_mocap.tracking.prior import (BONE_END, BONE_START, FLOOR, LIMB_PARTS, SIGMA_M,
-                                        skeleton_prior, squared_bone_distances)
+                                        predict, skeleton_prior, squared_bone_distances)
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 CLASSES = PART_COUNT + 1
@@ -104,3 +104,16 @@ def test_on_real_motion_the_true_skeleton_tells_a_confused_forest_the_side():
     own = out[np.arange(len(part)), part]
     assert len(part) > 300
     assert np.mean(own > 0.5) > 0.85
+
+
+def test_the_prior_skeleton_is_half_a_step_ahead():
+    previous = np.zeros((20, 3))
+    earlier = np.zeros((20, 3))
+    earlier[3] = [0.1, -0.2, 0.04]                     # moved on by (-0.1, 0.2, -0.04)
+    earlier[5] = np.nan                                # not seen then: stays put
+    previous[6] = np.nan                               # not seen now: none
+    got = predict(previous, earlier)
+    np.testing.assert_allclose(got[3], [-0.05, 0.1, -0.02])
+    np.testing.assert_array_equal(got[5], [0.0, 0.0, 0.0])
+    assert np.isnan(got[6]).all()
+    assert predict(previous, None) is previous and predict(None, earlier) is None
