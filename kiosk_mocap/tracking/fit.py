@@ -61,10 +61,20 @@ SECOND_CHOICE = np.array([n not in ("HipCenter", "Spine", "Head", "HipLeft", "Hi
                           for n in JOINT_NAMES])
 
 
+# The torso's side axis is off by up to about 20 degrees (at a 45-degree heading it turns about
+# half as much as the body), so two feet a stride apart, one in front of the other, can seem
+# to have changed sides across it: a leg pair must be this much further across per metre of
+# their separation off the axis (tan 22 degrees) before it is swapped.
+LEG_SWAP_SLOPE = 0.4
+_LEGS = np.array([JOINT_NAMES.index(n) for n in ("KneeLeft", "AnkleLeft", "FootLeft",
+                                                  "KneeRight", "AnkleRight", "FootRight")])
+
+
 def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.ndarray,
                   pair_conf: np.ndarray, pair_left: np.ndarray, side: np.ndarray,
                   pairs: np.ndarray, pairs_right: np.ndarray, margin_m: float = 0.05,
-                  same_spot_m: float = 0.12) -> tuple[np.ndarray, np.ndarray]:
+                  same_spot_m: float = 0.12, leg_slope: float = LEG_SWAP_SLOPE
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Left and right of the limb pairs put right by where they lie across the torso.
 
     The forest's commonest mistake is a limb given the other side's labels: both sides'
@@ -73,7 +83,8 @@ def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.
     one. For each pair (left joint `pairs[p]`, right joint `pairs_right[p]`):
     - both proposals found and apart: swapped when the left one lies more than `margin_m`
       to the right of the right one (within the margin, e.g. a leg in front of the other
-      seen from the side, the forest's sides are kept);
+      seen from the side, the forest's sides are kept), for the legs `leg_slope` times
+      their separation off the side axis more (`LEG_SWAP_SLOPE`);
     - otherwise (both on one spot, or one missing) the two side-blind modes of the pair
       (`pair_modes`) are given out the same way, and where they lie too close across the
       torso to tell, by the forest's own left share around each.
@@ -86,7 +97,9 @@ def resolve_sides(positions: np.ndarray, confidence: np.ndarray, pair_modes: np.
     ok = np.isfinite(lp).all(1) & np.isfinite(rp).all(1)
     apart = ok & (np.linalg.norm(lp - rp, axis=1) > same_spot_m)
     across = (lp - rp) @ side
-    swap = apart & (across < -margin_m)
+    off_axis = np.linalg.norm((lp - rp) - across[:, None] * side, axis=1)
+    margin = margin_m + np.where(np.isin(pairs, _LEGS), leg_slope * off_axis, 0.0)
+    swap = apart & (across < -margin)
     a, b = pair_modes[:, 0], pair_modes[:, 1]
     two = np.isfinite(a).all(1) & np.isfinite(b).all(1) & ~apart
     ab = (a - b) @ side

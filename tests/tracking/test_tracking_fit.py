@@ -236,8 +236,12 @@ def test_sides_are_put_right_by_where_the_limbs_lie(walk):
     half = np.full((len(pairs), 2), 0.5)
     pos, c = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)), half, left_dir,
                            pairs, right)
-    across = (truth[pairs] - truth[right]) @ left_dir
-    clear = across > 0.05 + 1e-9                 # apart across the body by more than the margin
+    d = truth[pairs] - truth[right]
+    across = d @ left_dir
+    legs = np.isin(pairs, [JOINT_INDEX[n] for n in ("KneeLeft", "AnkleLeft", "FootLeft")])
+    # the margin: 5 cm, for the legs 0.4 x their separation in y and z (off the x axis) more
+    margin = 0.05 + np.where(legs, 0.4 * np.hypot(d[:, 1], d[:, 2]), 0.0)
+    clear = across > margin + 1e-9               # apart across the body by more than the margin
     clear &= np.linalg.norm(truth[pairs] - truth[right], axis=1) > 0.12
     assert clear.sum() >= 3
     np.testing.assert_allclose(pos[pairs[clear]], truth[pairs[clear]])
@@ -248,6 +252,33 @@ def test_sides_are_put_right_by_where_the_limbs_lie(walk):
     pos2, _ = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)), half,
                             np.full(3, np.nan), pairs, right)
     np.testing.assert_array_equal(pos2, prop)
+
+
+@pytest.mark.parametrize("inverted_m, swapped", [(0.10, False), (0.20, False), (0.25, True)])
+def test_feet_a_stride_apart_need_more_to_change_sides(inverted_m, swapped):
+    """The left foot 40 cm nearer the sensor than the right and `inverted_m` to its right:
+    swapped only beyond 0.05 + 0.4 x 0.4 = 0.21 m (the side axis may be 20 degrees off)."""
+    from kiosk_mocap.tracking.fit import resolve_sides
+    pairs, right = _pairs()
+    left_dir = np.array([-1.0, 0.0, 0.0])
+    prop = np.zeros((20, 3))
+    prop[:, 2] = 2.5
+    fl, fr = JOINT_INDEX["FootLeft"], JOINT_INDEX["FootRight"]
+    prop[fl] = [inverted_m, -0.9, 2.3]           # their left is -x: this foot lies to the right
+    prop[fr] = [0.0, -0.9, 2.7]
+    conf = np.full(20, 0.01)
+    none = np.full((len(pairs), 2, 3), np.nan)
+    pos, _ = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)),
+                           np.full((len(pairs), 2), 0.5), left_dir, pairs, right)
+    want = (prop[fr], prop[fl]) if swapped else (prop[fl], prop[fr])
+    np.testing.assert_array_equal(pos[fl], want[0])
+    np.testing.assert_array_equal(pos[fr], want[1])
+    # an arm pair the same way round is swapped at once (5 cm margin)
+    hl, hr = JOINT_INDEX["HandLeft"], JOINT_INDEX["HandRight"]
+    prop[hl], prop[hr] = [inverted_m, 0.0, 2.3], [0.0, 0.0, 2.7]
+    pos, _ = resolve_sides(prop, conf, none, np.zeros((len(pairs), 2)),
+                           np.full((len(pairs), 2), 0.5), left_dir, pairs, right)
+    np.testing.assert_array_equal(pos[hl], prop[hr])
 
 
 def test_both_sides_on_one_limb_take_the_side_blind_modes(walk):
