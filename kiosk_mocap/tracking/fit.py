@@ -61,9 +61,9 @@ SECOND_CHOICE = np.array([n not in ("HipCenter", "Spine", "Head", "HipLeft", "Hi
                           for n in JOINT_NAMES])
 
 
-# The torso's side axis is off by up to about 20 degrees (at a 45-degree heading it turns about
+# The torso's side axis is off by up to about 22 degrees (at a 45-degree heading it turns about
 # half as much as the body), so two feet a stride apart, one in front of the other, can seem
-# to have changed sides across it: a leg pair must be this much further across per metre of
+# to have changed sides across it: a leg pair must lie this much further across per metre of
 # their separation off the axis (tan 22 degrees) before it is swapped.
 LEG_SWAP_SLOPE = 0.4
 _LEGS = np.array([JOINT_NAMES.index(n) for n in ("KneeLeft", "AnkleLeft", "FootLeft",

@@ -94,7 +94,8 @@ def skeleton_prior(points: np.ndarray, probs: np.ndarray, skeleton: np.ndarray |
     parts = LIMB_PARTS[seen]
     d2 = squared_bone_distances(np.asarray(points, np.float64), skeleton[BONE_START[seen]],
                                 skeleton[BONE_END[seen]])
-    gain = (np.exp(d2 * np.float32(-0.5 / sigma_m ** 2)) + np.float32(floor)).astype(probs.dtype)
+    gain = np.exp(d2 * np.float32(-0.5 / sigma_m ** 2)) + np.float32(floor)
+    gain = gain.astype(probs.dtype)
     limb = probs[:, parts]
     weighted = limb * gain
     # gain >= floor > 0, so a weighted total of 0 means a pixel with no limb at all

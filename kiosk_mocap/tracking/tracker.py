@@ -7,8 +7,8 @@ path-only), whose part probabilities are weighted against the parts' rarity in t
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
 turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
 where they lie across the torso; the `SkeletonFit` assembles the skeleton with its tracking
-states; the SDK's joint filter smooths it. 640x480 depth is tracked at 320x240 (every other pixel and row), as the Kinect
-SDK tracked skeletons on 320x240 depth.
+states; the SDK's joint filter smooths it. 640x480 depth is tracked at 320x240 (every other
+pixel and row), as the Kinect SDK tracked skeletons on 320x240 depth.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def smoothing_parameters(name: str | SmoothParameters | None) -> SmoothParameter
 class Tracker:
     def __init__(self, intrinsics: DepthIntrinsics, model: TrackerModel | None = None,
                  smoothing: str | SmoothParameters | None = "default", max_points: int = 1200,
-                 segmenter: Segmenter | None = None, use_prior: bool = True):
+                 segmenter: Segmenter | None = None):
         self.input_intrinsics = intrinsics
         self.halve = intrinsics.width >= 640
         self.intrinsics = half_intrinsics(intrinsics) if self.halve else intrinsics
@@ -72,7 +72,6 @@ class Tracker:
         params = smoothing_parameters(smoothing)
         self.filter = JointFilter(params) if params is not None else None
         self.max_points = max_points
-        self.use_prior = use_prior
         self._person = 0
 
     def classify(self, depth_mm: np.ndarray, mask: np.ndarray
@@ -112,8 +111,7 @@ class Tracker:
                 self.filter.update(np.zeros((JOINT_COUNT, 3)), none)
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
         points, probs, step = self.classify(d, mask)
-        if self.use_prior:
-            probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
+        probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,

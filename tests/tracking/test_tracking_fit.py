@@ -257,7 +257,7 @@ def test_sides_are_put_right_by_where_the_limbs_lie(walk):
 @pytest.mark.parametrize("inverted_m, swapped", [(0.10, False), (0.20, False), (0.25, True)])
 def test_feet_a_stride_apart_need_more_to_change_sides(inverted_m, swapped):
     """The left foot 40 cm nearer the sensor than the right and `inverted_m` to its right:
-    swapped only beyond 0.05 + 0.4 x 0.4 = 0.21 m (the side axis may be 20 degrees off)."""
+    swapped only beyond 0.05 + 0.4 x 0.4 = 0.21 m (the side axis may be 22 degrees off)."""
     from kiosk_mocap.tracking.fit import resolve_sides
     pairs, right = _pairs()
     left_dir = np.array([-1.0, 0.0, 0.0])
