@@ -92,8 +92,7 @@ def skeleton_prior(points: np.ndarray, probs: np.ndarray, skeleton: np.ndarray |
     if not seen.any():
         return probs
     parts = LIMB_PARTS[seen]
-    d2 = squared_bone_distances(np.asarray(points, np.float64), skeleton[BONE_START[seen]],
-                                skeleton[BONE_END[seen]])
+    d2 = squared_bone_distances(points, skeleton[BONE_START[seen]], skeleton[BONE_END[seen]])
     gain = np.exp(d2 * np.float32(-0.5 / sigma_m ** 2)) + np.float32(floor)
     gain = gain.astype(probs.dtype)
     limb = probs[:, parts]

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from kiosk_mocap.body.motion import Motion
-from kiosk_mocap.body.parts import MIRROR_PART, PART, PART_COUNT
+from kiosk_mocap.body.parts import MIRROR_PART, PART, PART_COUNT, PART_NAMES
 from kiosk_mocap.body.stage import StageOptions, build_sequence
-from kiosk_mocap.skeleton import JOINT_INDEX
+from kiosk_mocap.skeleton import JOINT_INDEX, JOINT_NAMES
 from kiosk_mocap.tracking.features import pixel_points
 from kiosk_mocap.tracking.prior import (BONE_END, BONE_START, FLOOR, LIMB_PARTS, SIGMA_M,
                                         predict, skeleton_prior, squared_bone_distances)
@@ -75,14 +75,13 @@ def test_parts_of_unknown_bones_keep_the_forests_share_and_mass_is_kept():
 
 
 def test_bone_table_follows_the_part_names():
-    names = {n: i for n, i in PART.items()}
     for part, a, b in zip(LIMB_PARTS, BONE_START, BONE_END):
-        name = [n for n, i in names.items() if i == part][0]
+        name = PART_NAMES[part]
         side = "Left" if "left" in name else "Right"
         kind = name.split("_")[0]
-        assert side in list(JOINT_INDEX)[a] and side in list(JOINT_INDEX)[b]
+        assert side in JOINT_NAMES[a] and side in JOINT_NAMES[b]
         if kind in ("shoulder", "elbow", "wrist", "knee", "ankle"):
-            assert a == b and list(JOINT_INDEX)[a] == kind.title() + side
+            assert a == b and JOINT_NAMES[a] == kind.title() + side
     assert len(LIMB_PARTS) == 22 and len(set(LIMB_PARTS.tolist())) == 22
 
 
