@@ -11,7 +11,10 @@ range. A joint that is NotTracked counts as not within 10 cm.
 Figures per joint: share of scored frames within 10 cm (`within`), mean error over the frames
 with an estimate (`mean_error_m`), and of the frames it was reported Tracked the share
 within 10 cm (`tracked_precision`); the time per frame of the whole tracker and of the
-segmentation alone, measured in the same process.
+segmentation alone, measured in the same process. The same shares within 10 cm come out
+apart for the frames whose Head is outside the image (`head_out_of_view`; a tall person near
+a level sensor has it above the view) and the others (`head_in_view`): the forest labels a
+body cut off at the top of the image far worse than a whole one.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from .segmentation import Segmenter
 from .tracker import Tracker
 
 HIT_M = 0.10
+HEAD = JOINT_INDEX["Head"]
 
 
 @dataclass
@@ -53,6 +57,10 @@ class Tally:
     tracked: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     tracked_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     frames: int = 0
+    # the same for the frames whose Head is outside the image only
+    head_out_frames: int = 0
+    head_out_scored: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    head_out_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     track_s: list = field(default_factory=list)
     segment_s: list = field(default_factory=list)
 
@@ -71,10 +79,15 @@ class Tally:
         tr = in_view & (states == TrackingState.TRACKED)
         self.tracked += tr
         self.tracked_within += tr & hit
+        if not in_view[HEAD]:
+            self.head_out_frames += 1
+            self.head_out_scored += in_view
+            self.head_out_within += in_view & hit
 
     def merge(self, other: "Tally") -> None:
         for name in ("scored", "within", "within_smoothed", "estimated", "error_sum",
-                     "tracked", "tracked_within"):
+                     "tracked", "tracked_within", "head_out_frames", "head_out_scored",
+                     "head_out_within"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.frames += other.frames
         self.track_s += other.track_s
@@ -105,8 +118,22 @@ class Tally:
             if self.estimated.sum() else None,
             "median_track_ms": _f(1000 * np.median(self.track_s)) if self.track_s else None,
             "median_segment_ms": _f(1000 * np.median(self.segment_s)) if self.segment_s else None,
+            "head_out_of_view": _within(self.head_out_frames, self.head_out_within,
+                                        self.head_out_scored),
+            "head_in_view": _within(self.frames - self.head_out_frames,
+                                    self.within - self.head_out_within,
+                                    self.scored - self.head_out_scored),
             "joints": per,
         }
+
+
+def _within(frames: int, within: np.ndarray, scored: np.ndarray) -> dict:
+    """Frames, all joints' and the torso joints' shares within 10 cm of a subset of frames."""
+    tot = scored.sum()
+    return {"frames": frames, "all_within_10cm": _f(within.sum() / tot) if tot else None,
+            **{f"{n}_within_10cm": _f(within[JOINT_INDEX[n]] / scored[JOINT_INDEX[n]])
+               if scored[JOINT_INDEX[n]] else None
+               for n in ("ShoulderCenter", "Spine", "HipCenter")}}
 
 
 def _f(x) -> float | None:
