@@ -7,8 +7,8 @@ the true joints on the frames where the performer's HipCenter is within --score-
 of the sensor. Printed per joint: the share of frames within 10 cm of the truth (raw fit and
 smoothed), the mean error, how often the joint was Tracked and how often a Tracked joint was
 really within 10 cm; overall, the median time per frame of the whole tracker and of the
-segmentation alone (the same frames, the same process); and, where the performer's head was
-outside the image in some frames (a tall person near a level sensor), the shares within 10 cm
+segmentation alone (the same frames, the same process); and, where the top of the image cut
+the performer off in some frames (a tall person near a level sensor), the shares within 10 cm
 of those frames and of the others apart. NotTracked counts as a miss.
 """
 
@@ -130,11 +130,11 @@ def _print(r: dict) -> None:
     print(f"all joints within 10 cm: {_pct(r['all_within_10cm'])} (smoothed "
           f"{_pct(r['all_within_10cm_smoothed'])}); Tracked within 10 cm: "
           f"{_pct(r['tracked_precision'])}; scored frames {r['frames']}")
-    out, whole = r["head_out_of_view"], r["head_in_view"]
-    if out["frames"]:
-        print(f"the head outside the view in {out['frames']} of {r['frames']} frames: all joints "
-              f"within 10 cm {_pct(out['all_within_10cm'])} (head in view "
-              f"{_pct(whole['all_within_10cm'])}), HipCenter "
-              f"{_pct(out['HipCenter_within_10cm'])} ({_pct(whole['HipCenter_within_10cm'])})")
+    cut, whole = r["cut_at_top"], r["not_cut_at_top"]
+    if cut["frames"]:
+        print(f"the top of the view cut the performer off in {cut['frames']} of {r['frames']} "
+              f"frames: all joints within 10 cm {_pct(cut['all_within_10cm'])} there "
+              f"({_pct(whole['all_within_10cm'])} in the others), HipCenter "
+              f"{_pct(cut['HipCenter_within_10cm'])} ({_pct(whole['HipCenter_within_10cm'])})")
     print(f"median time per frame: tracker {r['median_track_ms']} ms, segmentation alone "
           f"{r['median_segment_ms']} ms")

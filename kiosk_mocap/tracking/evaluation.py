@@ -12,9 +12,10 @@ Figures per joint: share of scored frames within 10 cm (`within`), mean error ov
 with an estimate (`mean_error_m`), and of the frames it was reported Tracked the share
 within 10 cm (`tracked_precision`); the time per frame of the whole tracker and of the
 segmentation alone, measured in the same process. The same shares within 10 cm come out
-apart for the frames whose Head is outside the image (`head_out_of_view`; a tall person near
-a level sensor has it above the view) and the others (`head_in_view`): the forest labels a
-body cut off at the top of the image far worse than a whole one.
+apart for the frames where the top of the image cuts the performer off (`cut_at_top`: their
+pixels reach its first row; a tall person near a level sensor loses their head) and the
+others (`not_cut_at_top`): the forest labels a body cut off at the top far worse than a
+whole one.
 """
 
 from __future__ import annotations
@@ -34,7 +35,6 @@ from .segmentation import Segmenter
 from .tracker import Tracker
 
 HIT_M = 0.10
-HEAD = JOINT_INDEX["Head"]
 
 
 @dataclass
@@ -57,14 +57,14 @@ class Tally:
     tracked: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     tracked_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     frames: int = 0
-    # the same for the frames whose Head is outside the image only
-    head_out_frames: int = 0
-    head_out_scored: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
-    head_out_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    # the same for the frames where the top of the image cuts the performer off only
+    cut_frames: int = 0
+    cut_scored: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    cut_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     track_s: list = field(default_factory=list)
     segment_s: list = field(default_factory=list)
 
-    def add(self, truth, positions, smoothed, states, in_view) -> None:
+    def add(self, truth, positions, smoothed, states, in_view, cut_at_top=False) -> None:
         err = np.linalg.norm(positions - truth, axis=1)
         err_s = np.linalg.norm(smoothed - truth, axis=1)
         has = states != TrackingState.NOT_TRACKED
@@ -79,15 +79,14 @@ class Tally:
         tr = in_view & (states == TrackingState.TRACKED)
         self.tracked += tr
         self.tracked_within += tr & hit
-        if not in_view[HEAD]:
-            self.head_out_frames += 1
-            self.head_out_scored += in_view
-            self.head_out_within += in_view & hit
+        if cut_at_top:
+            self.cut_frames += 1
+            self.cut_scored += in_view
+            self.cut_within += in_view & hit
 
     def merge(self, other: "Tally") -> None:
         for name in ("scored", "within", "within_smoothed", "estimated", "error_sum",
-                     "tracked", "tracked_within", "head_out_frames", "head_out_scored",
-                     "head_out_within"):
+                     "tracked", "tracked_within", "cut_frames", "cut_scored", "cut_within"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.frames += other.frames
         self.track_s += other.track_s
@@ -118,11 +117,9 @@ class Tally:
             if self.estimated.sum() else None,
             "median_track_ms": _f(1000 * np.median(self.track_s)) if self.track_s else None,
             "median_segment_ms": _f(1000 * np.median(self.segment_s)) if self.segment_s else None,
-            "head_out_of_view": _within(self.head_out_frames, self.head_out_within,
-                                        self.head_out_scored),
-            "head_in_view": _within(self.frames - self.head_out_frames,
-                                    self.within - self.head_out_within,
-                                    self.scored - self.head_out_scored),
+            "cut_at_top": _within(self.cut_frames, self.cut_within, self.cut_scored),
+            "not_cut_at_top": _within(self.frames - self.cut_frames, self.within - self.cut_within,
+                                      self.scored - self.cut_scored),
             "joints": per,
         }
 
@@ -181,7 +178,8 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
         truth = f.joints[0]
         if not (score_range[0] <= truth[hip, 2] <= score_range[1]):
             continue
-        tally.add(truth, out.positions, out.smoothed, out.states, in_view(truth, intr))
+        tally.add(truth, out.positions, out.smoothed, out.states, in_view(truth, intr),
+                  cut_at_top=bool((f.person[0] == 1).any()))
     return tally
 
 

@@ -158,7 +158,7 @@ def test_eval_tracker_json(capsys):
     assert set(r["joints"]) >= {"Head", "FootRight"}
     assert r["median_track_ms"] > 0 and r["median_segment_ms"] > 0
     assert r["joints"]["Head"]["within_10cm"] is not None
-    assert r["head_in_view"]["frames"] + r["head_out_of_view"]["frames"] == r["frames"]
+    assert r["cut_at_top"]["frames"] + r["not_cut_at_top"]["frames"] == r["frames"]
 
 
 def test_eval_tracker_bad_input(tmp_path, capsys):

@@ -3,43 +3,43 @@
 import numpy as np
 import pytest
 
+from kiosk_mocap.body.camera import kinect_intrinsics
 from kiosk_mocap.skeleton import JOINT_COUNT, JOINT_INDEX, TrackingState
 from kiosk_mocap.tracking.evaluation import Tally, in_view
-from kiosk_mocap.body.camera import kinect_intrinsics
 
-HEAD, HIP = JOINT_INDEX["Head"], JOINT_INDEX["HipCenter"]
+HIP = JOINT_INDEX["HipCenter"]
 
 
-def _frame(hip_error_m, head_in_view, others_error_m=0.02):
+def _frame(hip_error_m, others_error_m=0.02):
     truth = np.zeros((JOINT_COUNT, 3))
     positions = np.zeros((JOINT_COUNT, 3))
     positions[:, 0] = others_error_m
     positions[HIP, 0] = hip_error_m
-    view = np.ones(JOINT_COUNT, bool)
-    view[HEAD] = head_in_view
-    return truth, positions, positions, np.full(JOINT_COUNT, TrackingState.TRACKED, np.uint8), view
+    states = np.full(JOINT_COUNT, TrackingState.TRACKED, np.uint8)
+    return truth, positions, positions, states, np.ones(JOINT_COUNT, bool)
 
 
-def test_frames_with_the_head_out_of_view_are_counted_apart():
+def test_frames_cut_off_at_the_top_are_counted_apart():
     t = Tally()
-    # three frames with the head in view (HipCenter 5, 5 and 20 cm off), two without it
-    # (HipCenter 20 and 30 cm off, and every other joint 15 cm off in the second)
-    for args in ((0.05, True), (0.05, True), (0.20, True), (0.20, False), (0.30, False, 0.15)):
-        t.add(*_frame(*args))
+    # three whole frames (HipCenter 5, 5 and 20 cm off), two cut off at the top (HipCenter
+    # 20 and 30 cm off, and every other joint 15 cm off in the second)
+    for hip, others, cut in ((0.05, 0.02, False), (0.05, 0.02, False), (0.20, 0.02, False),
+                             (0.20, 0.02, True), (0.30, 0.15, True)):
+        t.add(*_frame(hip, others), cut_at_top=cut)
     other = Tally()
-    other.add(*_frame(0.05, False))
+    other.add(*_frame(0.05), cut_at_top=True)
     t.merge(other)
     r = t.report()
-    out, whole = r["head_out_of_view"], r["head_in_view"]
-    assert (out["frames"], whole["frames"], r["frames"]) == (3, 3, 6)
-    # by hand: head in view, 20 joints a frame, misses: HipCenter once
+    cut, whole = r["cut_at_top"], r["not_cut_at_top"]
+    assert (cut["frames"], whole["frames"], r["frames"]) == (3, 3, 6)
+    # by hand, 20 joints a frame: whole, HipCenter misses once
     assert whole["all_within_10cm"] == pytest.approx(round(59 / 60, 4))
     assert whole["HipCenter_within_10cm"] == pytest.approx(round(2 / 3, 4))
-    # head out: 19 joints a frame scored; frame 1 misses HipCenter, frame 2 all 19, frame 3 none
-    assert out["all_within_10cm"] == pytest.approx(round((18 + 0 + 19) / 57, 4))
-    assert out["HipCenter_within_10cm"] == pytest.approx(round(1 / 3, 4))
-    assert out["Spine_within_10cm"] == pytest.approx(round(2 / 3, 4))
-    assert r["all_within_10cm"] == pytest.approx(round((59 + 37) / 117, 4))
+    # cut: the first misses HipCenter, the second every joint, the third none
+    assert cut["all_within_10cm"] == pytest.approx(round((19 + 0 + 20) / 60, 4))
+    assert cut["HipCenter_within_10cm"] == pytest.approx(round(1 / 3, 4))
+    assert cut["Spine_within_10cm"] == pytest.approx(round(2 / 3, 4))
+    assert r["all_within_10cm"] == pytest.approx(round((59 + 39) / 120, 4))
 
 
 def test_in_view_by_projection():
