@@ -58,6 +58,11 @@ def add_parser(subparsers, name):
                    metavar="DEG,...", help="headings, degrees; 0 faces the sensor (-45,0,45)")
     p.add_argument("--bodies", type=_bodies, default=[11, 12], metavar="SEED,...",
                    help="body seeds or 'average' (11,12)")
+    p.add_argument("--sensor-height", type=positive_number, default=0.8, metavar="M",
+                   help="lens height above the floor (0.8)")
+    p.add_argument("--tilt", type=finite_number, default=0.0, metavar="DEG",
+                   help="sensor pitch, up positive (0): to measure a set-up that keeps tall "
+                        "people whole in the view")
     p.add_argument("--noise", choices=("kinect", "none"), default="kinect")
     p.add_argument("--score-range", type=_floats(positive_number), default=[1.5, 3.5],
                    metavar="NEAR,FAR", help="score frames with the performer this far away (1.5,3.5)")
@@ -85,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     model = TrackerModel.load(args.model)
     motions = [(m, Motion.load(m)) for m in args.motions]
     total = Tally()
-    cases = cases_grid(args.distances, args.yaws, args.bodies, args.noise == "kinect")
+    cases = cases_grid(args.distances, args.yaws, args.bodies, args.noise == "kinect",
+                       sensor_height=args.sensor_height, tilt_deg=args.tilt)
     per_case = []
     for path, motion in motions:
         for case in cases:
@@ -102,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     report["cases"] = per_case
     report["settings"] = {"distances": args.distances, "yaws": args.yaws,
                           "bodies": args.bodies, "noise": args.noise,
+                          "sensor_height": args.sensor_height, "tilt_deg": args.tilt,
                           "score_range": args.score_range, "width": args.width,
                           "smoothing": args.smoothing,
                           "model": args.model or "shipped"}

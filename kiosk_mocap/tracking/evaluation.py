@@ -44,6 +44,8 @@ class Case:
     body: int | str = "average"
     noise: bool = True
     seed: int = 0
+    sensor_height: float = 0.8      # m above the floor, level unless tilted
+    tilt_deg: float = 0.0
 
 
 @dataclass
@@ -153,7 +155,8 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
                   ) -> Tally:
     seq = build_sequence(motion, StageOptions(distance=case.distance, yaw_deg=case.yaw_deg,
                                               body=case.body, noise=case.noise, seed=case.seed,
-                                              width=width))
+                                              sensor_height=case.sensor_height,
+                                              tilt_deg=case.tilt_deg, width=width))
     intr = seq.camera.intrinsics
     tracker = Tracker(intr, model, smoothing=smoothing)
     alone = Segmenter(tracker.intrinsics) if time_segmentation else None
@@ -183,12 +186,13 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
     return tally
 
 
-def cases_grid(distances, yaws, bodies, noise: bool, seed: int = 0) -> list[Case]:
+def cases_grid(distances, yaws, bodies, noise: bool, seed: int = 0, sensor_height: float = 0.8,
+               tilt_deg: float = 0.0) -> list[Case]:
     out = []
     i = 0
     for d in distances:
         for y in yaws:
             for b in bodies:
-                out.append(Case(d, y, b, noise, seed + i))
+                out.append(Case(d, y, b, noise, seed + i, sensor_height, tilt_deg))
                 i += 1
     return out

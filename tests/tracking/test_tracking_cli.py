@@ -161,6 +161,22 @@ def test_eval_tracker_json(capsys):
     assert r["cut_at_top"]["frames"] + r["not_cut_at_top"]["frames"] == r["frames"]
 
 
+def test_eval_tracker_sensor_set_up(capsys):
+    # a 1.88 m performer 2.5 m from a level sensor 0.8 m high: the top of the view cuts them
+    # off in some frames; tilted up 8 degrees, in fewer
+    args = ["eval-tracker", str(WALK), "--distances", "2.5", "--yaws", "0", "--bodies", "13",
+            "--frames", "60", "--json"]
+    cut = {}
+    for tilt in ("0", "8"):
+        assert main(args + ["--tilt", tilt]) == 0
+        r = json.loads(capsys.readouterr().out)
+        assert r["settings"]["tilt_deg"] == float(tilt) and r["settings"]["sensor_height"] == 0.8
+        cut[tilt] = r["cut_at_top"]["frames"]
+    assert 0 < cut["8"] < cut["0"]
+    assert main(args + ["--tilt", "70"]) == 2
+    assert "tilt must be within -60..60 degrees" in capsys.readouterr().err
+
+
 def test_eval_tracker_bad_input(tmp_path, capsys):
     bad = tmp_path / "x.bvh"
     bad.write_text("not a bvh")
