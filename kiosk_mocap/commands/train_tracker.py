@@ -7,7 +7,7 @@ frames (scikit-learn, needed for training only); writes it as a numpy model file
 `kiosk-mocap track --model` reads. The same motions, options and seed give the same model,
 however many --jobs grow it. A tree depends only on the seed and its number, so a forest may
 be grown in stages: --extend MODEL adds to a model trained with the same motions and options
-the trees up to --trees, which gives the model one run with --trees would.
+the trees up to --trees (and --cut-trees), which gives the model one run with them would.
 """
 
 from __future__ import annotations
@@ -49,6 +49,12 @@ def add_parser(subparsers, name):
     p.add_argument("--jobs", type=whole_number(1, 64), default=1, metavar="N",
                    help="trees grown at once, one process each; each holds its tree's "
                         "frames x pixels x pool float32 table in memory (1)")
+    p.add_argument("--cut-trees", type=whole_number(0, 64), default=0, metavar="N",
+                   help="trees of a second forest, grown on views the top of the image cuts "
+                        "a torso off (a level sensor, a tall person near it); the tracker "
+                        "adds it to the forest in such frames (0)")
+    p.add_argument("--cut-frames", type=whole_number(1, 10 ** 6), default=1200, metavar="N",
+                   help="training frames to render for each cut-off tree (1200)")
     p.add_argument("--extend", metavar="MODEL",
                    help="add trees to MODEL, trained with the same motions and options but "
                         "fewer --trees: only the trees it lacks are grown")
@@ -68,13 +74,17 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("no such motion file", m)
     options = TrainOptions(frames=args.frames, pixels_per_frame=args.pixels, trees=args.trees,
                            depth=args.depth, pool=args.pool, tried=min(args.tried, args.pool),
-                           heading_deg=float(args.heading), seed=args.seed)
+                           heading_deg=float(args.heading), seed=args.seed,
+                           cut_trees=args.cut_trees, cut_frames=args.cut_frames)
     from ..tracking.model import TrackerModel
     extend = TrackerModel.load(args.extend) if args.extend else None
     say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))
     started = time.perf_counter()
     model = train(args.motions, options, progress=say, jobs=args.jobs, extend=extend)
     model.save(out)
-    print(f"wrote {out}: {model.forest.trees} trees, {len(model.forest.feature)} nodes, "
-          f"{out.stat().st_size / 1e6:.1f} MB, trained in {time.perf_counter() - started:.0f} s")
+    cut = model.cut_forest
+    print(f"wrote {out}: {model.forest.trees} trees, {len(model.forest.feature)} nodes"
+          + (f", {cut.trees} cut-off trees, {len(cut.feature)} nodes" if cut else "")
+          + f", {out.stat().st_size / 1e6:.1f} MB, trained in "
+          f"{time.perf_counter() - started:.0f} s")
     return 0

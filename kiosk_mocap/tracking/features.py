@@ -102,3 +102,17 @@ def pixel_points(depth_mm: np.ndarray, rows: np.ndarray, cols: np.ndarray, intri
     z = depth_mm[rows, cols].astype(np.float64) / 1000.0
     i = intrinsics
     return np.stack([-(cols - i.cx) * z / i.fx, -(rows - i.cy) * z / i.fy, z], axis=1)
+
+
+def top_cut_width(mask: np.ndarray, depth_mm: np.ndarray, focal: float) -> float:
+    """How wide the top of the image cuts the person off: the longest run of their pixels
+    along the image's first row, in metres at the run's median depth; 0 where the row
+    misses them. A head or a raised hand is narrow; a torso cut off is not."""
+    row = np.asarray(mask[0], bool) & (np.asarray(depth_mm[0]) > 0)
+    if not row.any():
+        return 0.0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], row.view(np.int8), [0]])))
+    starts, ends = edges[::2], edges[1::2]
+    widths = [(b - a) * float(np.median(depth_mm[0, a:b])) / 1000.0 / focal
+              for a, b in zip(starts, ends)]
+    return max(widths)

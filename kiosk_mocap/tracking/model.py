@@ -1,6 +1,7 @@
 """The tracker's model file: the forest plus what the proposals learned (depth push-in per
-joint, kernel bandwidths, blend shares) and the part weights, one .npz (numpy only: no
-pickle, no scikit-learn to load it).
+joint, kernel bandwidths, blend shares) and the part weights, and the cut-off forest if it
+has one (its arrays named with a `cut_` prefix), one .npz (numpy only: no pickle, no
+scikit-learn to load it).
 
 The shipped model is `kiosk_mocap/data/tracker-model.npz`; docs/tracking.md says how it
 was trained.
@@ -36,27 +37,43 @@ class TrackerModel:
     # (`training.part_weights`); ones: the forest's own probabilities
     part_weight: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    # trees grown on views the top of the image cuts off (`training.cut_scene_options`)
+    cut_forest: Forest | None = None
 
     def __post_init__(self) -> None:
         if self.part_weight is None:
             self.part_weight = np.ones(self.forest.classes)
 
+    @property
+    def cut_width_m(self) -> float:
+        """A frame is cut off (and the cut-off forest joins in) where the top of the image
+        cuts the person off at least this wide (`features.top_cut_width`)."""
+        return float(self.meta.get("options", {}).get("cut_width_m", 0.25))
+
     def part_probabilities(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-                           focal: float) -> np.ndarray:
-        """(N, classes) float32: the forest's probabilities, weighted per part."""
-        probs = self.forest.predict(depth_m, rows, cols, focal) * \
-            self.part_weight.astype(np.float32)
+                           focal: float, cut_off: bool = False) -> np.ndarray:
+        """(N, classes) float32: the forest's probabilities, weighted per part; with cut_off
+        (and a cut-off forest), the mean of the two forests' weighted probabilities."""
+        probs = self._weighted(self.forest.predict(depth_m, rows, cols, focal))
+        if cut_off and self.cut_forest is not None:
+            cut = self._weighted(self.cut_forest.predict(depth_m, rows, cols, focal))
+            probs = np.float32(0.5) * (probs + cut)
+        return probs
+
+    def _weighted(self, probs: np.ndarray) -> np.ndarray:
+        probs = probs * self.part_weight.astype(np.float32)
         return probs / np.maximum(probs.sum(axis=1, keepdims=True), np.float32(1e-12))
 
     def save(self, path: str | os.PathLike) -> None:
         """Write atomically (a temporary file beside it, then renamed)."""
         path = Path(path)
-        arrays = self.forest.arrays()
-        arrays["leaf_probs"] = arrays["leaf_probs"].astype(np.float16)
-        # the thresholds the walk uses: the same decisions in half the bytes
-        arrays["threshold"] = walk_thresholds(arrays["threshold"])
+        arrays = _stored(self.forest)
         meta = dict(self.forest.meta, **self.meta)
         meta.update(format=FORMAT, depth=self.forest.depth)
+        if self.cut_forest is not None:
+            arrays.update({"cut_" + k: v for k, v in _stored(self.cut_forest).items()
+                           if k != "pool"})                # the pool is the forest's
+            meta["cut_depth"] = self.cut_forest.depth
         buf = io.BytesIO()
         np.savez_compressed(buf, push_m=self.push_m.astype(np.float64),
                             bandwidth=self.bandwidth.astype(np.float64),
@@ -94,10 +111,24 @@ class TrackerModel:
             if push.shape != (JOINT_COUNT,) or bandwidth.shape != (JOINT_COUNT,) or \
                     blend.shape != (JOINT_COUNT,):
                 raise ValueError("per-joint arrays of the wrong size")
+            cut = {k[4:]: arrays.pop(k) for k in list(arrays) if k.startswith("cut_")}
             forest = forest_from_arrays(arrays, meta)
+            cut_forest = forest_from_arrays(dict(cut, pool=arrays["pool"]),
+                                            {"depth": meta.get("cut_depth", 0)}) \
+                if cut else None
+            if cut_forest is not None and cut_forest.classes != forest.classes:
+                raise ValueError("a cut-off forest of other classes")
             if weight is not None and (weight.shape != (forest.classes,) or
                                        not np.all(np.isfinite(weight) & (weight >= 0))):
                 raise ValueError("part weights of the wrong size or not finite")
         except (KeyError, ValueError, json.JSONDecodeError) as exc:
             raise InputError(f"is not a kiosk-mocap tracker model ({exc})", path) from None
-        return cls(forest, push, bandwidth, blend, weight, meta)
+        return cls(forest, push, bandwidth, blend, weight, meta, cut_forest)
+
+
+def _stored(forest: Forest) -> dict[str, np.ndarray]:
+    arrays = forest.arrays()
+    arrays["leaf_probs"] = arrays["leaf_probs"].astype(np.float16)
+    # the thresholds the walk uses: the same decisions in half the bytes
+    arrays["threshold"] = walk_thresholds(arrays["threshold"])
+    return arrays

@@ -2,7 +2,8 @@
 
 Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
-path-only), whose part probabilities are weighted against the parts' rarity in training
+path-only), joined by the cut-off forest where the top of the image cuts the person's torso
+off, whose part probabilities are weighted against the parts' rarity in training
 (`TrackerModel.part_probabilities`); the limb parts' probabilities are shared out anew by
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
 turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
@@ -21,7 +22,7 @@ import numpy as np
 from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, TrackingState
-from .features import person_depth, pixel_points
+from .features import person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
 from .prior import predict, skeleton_prior
@@ -84,7 +85,10 @@ class Tracker:
         sub[::step, ::step] = mask[::step, ::step]
         rows, cols = np.nonzero(sub)
         depth_m = person_depth(depth_mm, mask)
-        probs = self.model.part_probabilities(depth_m, rows, cols, self.intrinsics.fx)
+        m = self.model
+        cut_off = m.cut_forest is not None and \
+            top_cut_width(mask, depth_mm, self.intrinsics.fx) >= m.cut_width_m
+        probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx, cut_off)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:

@@ -19,6 +19,12 @@ weights (`part_weights`: the small parts, hands, wrists, feet, are rarer among t
 pixels, and the forest's probabilities carry that rarity). `relearn_offsets` learns them
 again alone (same frames, no forest) after a change to the proposals.
 
+With `cut_trees`, a second, cut-off forest grows the same way on frames of its own kind of
+view only: a level sensor and a performer near it, where the image's first row crosses the
+performer at least `cut_width_m` wide (a torso, not a head or a raised hand). The forest
+learns where the body goes on from the top of the body it sees, which is wrong when the view
+cuts the body off; the tracker adds the cut-off forest's opinion in such frames.
+
 scikit-learn is imported here only, inside `grow_tree`, and is needed for training only.
 Everything is drawn from one seed, so a model is reproduced by training again with the same
 motions, options and seed.
@@ -42,8 +48,8 @@ from ..body.stage import StageOptions, build_sequence
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT
 from ..sensor.depth import DepthIntrinsics
-from .features import feature_matrix, person_depth, pixel_points, random_pool
-from .forest import concatenate, forest_from_sklearn
+from .features import feature_matrix, person_depth, pixel_points, random_pool, top_cut_width
+from .forest import Forest, concatenate, forest_from_sklearn
 from .model import TrackerModel
 from .proposals import BOUNDARY, DEFAULT_BANDWIDTH, no_blend, propose
 
@@ -65,6 +71,11 @@ class TrainOptions:
     noise_share: float = 0.85
     offset_frames: int = 2000       # the first this many frames also learn the proposals'
                                     # push-in and blend shares (medians: a few thousand do)
+    # a second forest for the frames where the top of the image cuts a torso off
+    # (`top_cut_width` at least cut_width_m), grown on frames of such views only
+    cut_trees: int = 0
+    cut_frames: int = 1200
+    cut_width_m: float = 0.25
 
 
 @dataclass
@@ -93,6 +104,20 @@ def scene_options(rng: np.random.Generator, options: TrainOptions) -> StageOptio
         width=options.width)
 
 
+def cut_scene_options(rng: np.random.Generator, options: TrainOptions) -> StageOptions:
+    """A scene for the cut-off forest: a level sensor (within 5 degrees) at 0.5-1.3 m, the
+    performer 1.3-3 m away, where the top of the image cuts off the taller bodies and raised
+    arms (a sensor aimed at the body, as in `scene_options`, cuts both ends of the body)."""
+    distance = float(rng.uniform(1.3, 3.0))
+    return StageOptions(
+        distance=distance, yaw_deg=float(rng.uniform(-options.heading_deg, options.heading_deg)),
+        x=float(rng.uniform(-0.25, 0.25) * distance), sensor_height=float(rng.uniform(0.5, 1.3)),
+        tilt_deg=float(rng.uniform(-5, 5)),
+        body=int(rng.integers(0, 2 ** 31 - 1)), people=1, boxes=0, wall="auto",
+        noise=bool(rng.uniform() < options.noise_share), seed=int(rng.integers(0, 2 ** 31 - 1)),
+        width=options.width)
+
+
 def load_motions(paths: Sequence[str | os.PathLike]) -> list[Motion]:
     if not paths:
         raise InputError("no motions to train on", hint="give --motions FILES...")
@@ -100,12 +125,15 @@ def load_motions(paths: Sequence[str | os.PathLike]) -> list[Motion]:
 
 
 def training_frames(motions: Sequence[Motion], options: TrainOptions,
-                    rng: np.random.Generator, min_pixels: int = 150) -> Iterator[TrainingFrame]:
+                    rng: np.random.Generator, min_pixels: int = 150,
+                    cut: bool = False) -> Iterator[TrainingFrame]:
     """Frames of random scenes, forever (the caller stops); frames showing fewer than
-    `min_pixels` of the performer are skipped."""
+    `min_pixels` of the performer are skipped. With cut, frames of `cut_scene_options`
+    where the top of the image cuts the performer off at least `cut_width_m` wide."""
     while True:
         motion = motions[int(rng.integers(len(motions)))]
-        seq = build_sequence(motion, scene_options(rng, options))
+        scene = cut_scene_options(rng, options) if cut else scene_options(rng, options)
+        seq = build_sequence(motion, scene)
         intrinsics = seq.camera.intrinsics
         picks = np.sort(rng.choice(len(motion), size=min(options.frames_per_scene, len(motion)),
                                    replace=False))
@@ -113,6 +141,8 @@ def training_frames(motions: Sequence[Motion], options: TrainOptions,
             f = seq.frame(int(k))
             mask = (f.person == 1) & (f.mm > 0) & (f.part > 0)
             if mask.sum() < min_pixels:
+                continue
+            if cut and top_cut_width(mask, f.mm, intrinsics.fx) < options.cut_width_m:
                 continue
             yield TrainingFrame(f.mm, mask, f.part, f.joints[0], intrinsics)
 
@@ -198,10 +228,10 @@ def offset_pool(options: TrainOptions) -> np.ndarray:
     return random_pool(options.pool, np.random.default_rng([options.seed, 1]))
 
 
-def _tree_rng(options: TrainOptions, tree: int) -> np.random.Generator:
+def _tree_rng(options: TrainOptions, tree: int, cut: bool = False) -> np.random.Generator:
     """The random stream of tree `tree`'s frames: a tree depends on the seed and its own
     number only, so it is the same whatever the number of trees or jobs."""
-    return np.random.default_rng([options.seed, 2, tree])
+    return np.random.default_rng([options.seed, 4 if cut else 2, tree])
 
 
 @dataclass
@@ -252,25 +282,28 @@ class GrownTree:
 
 
 def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, tree: int,
-              progress: Callable[[str], None] | None = None) -> GrownTree:
+              progress: Callable[[str], None] | None = None, cut: bool = False) -> GrownTree:
     """Tree `tree` of the forest, grown on its own `options.frames` frames (as Shotton et
-    al. gave every tree its own images). Tree 0's first frames also learn the proposals'
-    offsets."""
+    al. gave every tree its own images); with cut, of the cut-off forest, on its own
+    `options.cut_frames` frames of views cut off at the top. Tree 0's first frames also
+    learn the proposals' offsets."""
     from sklearn.tree import DecisionTreeClassifier
 
     say = progress or (lambda text: None)
+    name = f"cut-off tree {tree}" if cut else f"tree {tree}"
+    count = options.cut_frames if cut else options.frames
     started = time.perf_counter()
     motions = load_motions(motion_paths)
-    rng = _tree_rng(options, tree)
+    rng = _tree_rng(options, tree, cut)
     pool = offset_pool(options)
     # one preallocated (pixels x pool) float32 table, filled frame by frame: concatenating
     # per-frame blocks would hold the whole table twice (millions of pixels x the pool)
-    x = np.empty((options.frames * options.pixels_per_frame, options.pool), np.float32)
+    x = np.empty((count * options.pixels_per_frame, options.pool), np.float32)
     y = np.empty(len(x), np.int64)
     filled = 0
-    learned = OffsetFrames() if tree == 0 else None
-    frames = training_frames(motions, options, rng)
-    for i in range(options.frames):
+    learned = OffsetFrames() if tree == 0 and not cut else None
+    frames = training_frames(motions, options, rng, cut=cut)
+    for i in range(count):
         fr = next(frames)
         rows, cols = sample_pixels(fr, options.pixels_per_frame, rng)
         depth_m = person_depth(fr.depth_mm, fr.mask)
@@ -280,17 +313,17 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
         if learned is not None and i < options.offset_frames:
             learned.add(fr, rows, cols)
         if (i + 1) % 500 == 0:
-            say(f"tree {tree}: {i + 1}/{options.frames} frames rendered "
+            say(f"{name}: {i + 1}/{count} frames rendered "
                 f"({time.perf_counter() - started:.0f} s)")
     x, y = x[:filled], y[:filled]
     render_s = time.perf_counter() - started
-    say(f"tree {tree}: growing on {len(y)} pixels x {options.pool} features")
+    say(f"{name}: growing on {len(y)} pixels x {options.pool} features")
     est = DecisionTreeClassifier(max_depth=options.depth, max_features=options.tried,
                                  min_samples_leaf=options.min_samples_leaf,
                                  random_state=int(np.random.default_rng(
-                                     [options.seed, 3, tree]).integers(2 ** 31)))
+                                     [options.seed, 5 if cut else 3, tree]).integers(2 ** 31)))
     est.fit(x, y)
-    say(f"tree {tree}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
+    say(f"{name}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
     return GrownTree(est, int(len(y)), render_s, learned)
 
 
@@ -298,11 +331,14 @@ def _say_on_stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
+CUT_OPTIONS = ("cut_frames", "cut_width_m")
+
+
 def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike],
-                  options: TrainOptions) -> int:
-    """The number of trees `model` has, after checking that it was trained on the same
-    motions with the same options but fewer trees (so that its trees are the first of the
-    forest these options grow)."""
+                  options: TrainOptions) -> tuple[int, int]:
+    """The numbers of trees and of cut-off trees `model` has, after checking that it was
+    trained on the same motions with the same options but fewer trees (so that its trees
+    are the first of the forests these options grow)."""
     theirs = model.meta.get("options")
     if not isinstance(theirs, dict) or "trained_on" not in model.meta:
         raise InputError("the model to extend does not say how it was trained",
@@ -313,15 +349,20 @@ def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike]
                          + ", ".join(model.meta.get("trained_on") or ["none recorded"]) + ")",
                          hint="give the motions it was trained on, in the same order")
     mine = _meta_options(options)
-    differ = sorted(k for k in mine if k != "trees" and theirs.get(k) != mine[k])
+    cut_trees = model.cut_forest.trees if model.cut_forest is not None else 0
+    # a model without cut-off trees (older ones do not record their options) takes any
+    free = {"trees", "cut_trees"} | (set(CUT_OPTIONS) if cut_trees == 0 else set())
+    differ = sorted(k for k in mine if k not in free and theirs.get(k) != mine[k])
     if differ:
         raise InputError("the model to extend was trained with other options ("
                          + ", ".join(f"{k} {theirs.get(k)}" for k in differ) + ")",
                          hint="give the options it was trained with to add trees to it")
-    if model.forest.trees >= options.trees:
-        raise InputError(f"the model to extend has {model.forest.trees} trees already",
-                         hint="give --trees more than that to add trees to it")
-    return model.forest.trees
+    if model.forest.trees > options.trees or cut_trees > options.cut_trees or \
+            (model.forest.trees, cut_trees) == (options.trees, options.cut_trees):
+        raise InputError(f"the model to extend has {model.forest.trees} trees and "
+                         f"{cut_trees} cut-off trees already",
+                         hint="give --trees or --cut-trees more than that to add trees to it")
+    return model.forest.trees, cut_trees
 
 
 def _meta_options(options: TrainOptions) -> dict:
@@ -331,28 +372,32 @@ def _meta_options(options: TrainOptions) -> dict:
 def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = TrainOptions(),
           progress: Callable[[str], None] | None = None, jobs: int = 1,
           extend: TrackerModel | None = None) -> TrackerModel:
-    """Grow `options.trees` trees, each on its own frames, `jobs` at a time (each job holds
-    its tree's (pixels x pool) table in memory), and learn the proposals' offsets. With
-    `extend`, a model these motions and options made with fewer trees, only the trees it
-    lacks are grown and added to it: a tree depends only on the seed and its own number, so
-    the result is the model growing them all in one run gives."""
+    """Grow `options.trees` trees and `options.cut_trees` cut-off trees, each on its own
+    frames, `jobs` at a time (each job holds its tree's (pixels x pool) table in memory),
+    and learn the proposals' offsets. With `extend`, a model these motions and options made
+    with fewer trees, only the trees it lacks are grown and added to it: a tree depends only
+    on the seed and its own number, so the result is the model growing them all in one run
+    gives."""
     if importlib.util.find_spec("sklearn") is None:
         raise InputError("training needs scikit-learn, which is not installed",
                          hint="pip install scikit-learn (needed for training only)")
     started = time.perf_counter()
     load_motions(motion_paths)                  # bad motion files fail before any work
-    first = 0 if extend is None else _trees_to_add(extend, motion_paths, options)
-    trees = range(first, options.trees)
+    first, first_cut = (0, 0) if extend is None else _trees_to_add(extend, motion_paths,
+                                                                   options)
+    work = [(k, False) for k in range(first, options.trees)] + \
+        [(k, True) for k in range(first_cut, options.cut_trees)]
     if jobs <= 1:
-        grown = [grow_tree(motion_paths, options, k, progress) for k in trees]
+        grown = [grow_tree(motion_paths, options, k, progress, cut) for k, cut in work]
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
-        with ProcessPoolExecutor(min(jobs, len(trees)),
+        with ProcessPoolExecutor(min(jobs, len(work)),
                                  mp_context=multiprocessing.get_context("spawn")) as ex:
             # a worker cannot be handed the caller's function: it says its progress on stderr
             say = _say_on_stderr if progress else None
-            futures = [ex.submit(grow_tree, motion_paths, options, k, say) for k in trees]
+            futures = [ex.submit(grow_tree, motion_paths, options, k, say, cut)
+                       for k, cut in work]
             grown = [f.result() for f in futures]
     took = time.perf_counter() - started
     meta = {
@@ -361,17 +406,35 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
         "pixels": sum(g.pixels for g in grown),
         "render_s": round(sum(g.render_s for g in grown), 1), "train_s": round(took, 1),
     }
-    estimators = [g.estimator for g in grown]
-    forest = forest_from_sklearn(estimators, [e.classes_ for e in estimators],
-                                 PART_COUNT + 1, offset_pool(options))
+    main = [g for g, (_, cut) in zip(grown, work) if not cut]
+    cut = [g for g, (_, cut) in zip(grown, work) if cut]
+    forest = _forest(main, options)
+    cut_forest = _forest(cut, options)
     if extend is None:
-        blend, push, weight = grown[0].offsets.learn()
+        blend, push, weight = main[0].offsets.learn()
     else:
         blend, push, weight = extend.blend, extend.push_m, extend.part_weight
-        forest = concatenate([extend.forest, forest])
+        forest = _joined(extend.forest, forest)
+        cut_forest = _joined(extend.cut_forest, cut_forest)
         for key in ("pixels", "render_s", "train_s"):     # over both runs
             meta[key] = round(meta[key] + extend.meta.get(key, 0), 1)
     forest.meta = dict(meta, depth=forest.depth)
     if progress:
-        progress(f"done in {took:.0f} s: {len(forest.feature)} nodes")
-    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, weight, meta)
+        progress(f"done in {took:.0f} s: {len(forest.feature)} nodes"
+                 + (f" and {len(cut_forest.feature)} cut-off" if cut_forest else ""))
+    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, weight, meta,
+                        cut_forest)
+
+
+def _forest(grown: list[GrownTree], options: TrainOptions) -> Forest | None:
+    if not grown:
+        return None
+    estimators = [g.estimator for g in grown]
+    return forest_from_sklearn(estimators, [e.classes_ for e in estimators], PART_COUNT + 1,
+                               offset_pool(options))
+
+
+def _joined(first: Forest | None, then: Forest | None) -> Forest | None:
+    if first is None or then is None:
+        return first or then
+    return concatenate([first, then])

@@ -74,20 +74,34 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     np.testing.assert_array_equal(blend, ma.blend)
     np.testing.assert_array_equal(weight, ma.part_weight)
     assert weight[0] == 1.0 and not np.allclose(weight, 1.0)   # no pixel is background
+    # the cut-off forest: its own trees on their own frames, added in a later run as well
+    e, f = tmp_path / "e.npz", tmp_path / "f.npz"
+    cut = ["--trees", "2", "--cut-trees", "1", "--cut-frames", "8"]
+    assert main(args + cut + ["-o", str(e)]) == 0
+    assert main(args + cut + ["--extend", str(a), "-o", str(f)]) == 0
+    me, mf = TrackerModel.load(e), TrackerModel.load(f)
+    assert me.cut_forest.trees == 1 and me.meta["options"]["cut_trees"] == 1
+    for k, v in me.cut_forest.arrays().items():
+        np.testing.assert_array_equal(mf.cut_forest.arrays()[k], v)
+    for k, v in ma.forest.arrays().items():          # the forest is the 2-tree run's
+        np.testing.assert_array_equal(me.forest.arrays()[k], v)
+    np.testing.assert_array_equal(me.push_m, ma.push_m)
+    assert mf.meta["options"] == me.meta["options"]
     # the run-time tracker loads and runs a model without importing scikit-learn
     code = ("import sys, numpy as np\n"
             "from kiosk_mocap.tracking.model import TrackerModel\n"
             "from kiosk_mocap.tracking.tracker import Tracker\n"
             "from kiosk_mocap.body.camera import kinect_intrinsics\n"
             "import kiosk_mocap.commands.track\n"
-            f"t = Tracker(kinect_intrinsics(320), TrackerModel.load({str(a)!r}))\n"
+            f"t = Tracker(kinect_intrinsics(320), TrackerModel.load({str(e)!r}))\n"
             "for _ in range(3): t.update(np.full((240, 320), 3000, np.uint16))\n"
             "assert 'sklearn' not in sys.modules, 'sklearn imported'\n")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 @pytest.mark.parametrize("change, message", [
-    (["--trees", "2"], "has 2 trees already"),
+    (["--trees", "2"], "has 2 trees and 0 cut-off trees already"),
+    (["--trees", "1", "--cut-trees", "1"], "has 2 trees and 0 cut-off trees already"),
     (["--trees", "3", "--seed", "6"], "other options (seed 5)"),
     (["--trees", "3", "--motions", str(WALK)], "other motions (cmu_01_02.bvh)"),
     (["--trees", "3"], "does not say how it was trained"),

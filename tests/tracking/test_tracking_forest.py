@@ -6,7 +6,7 @@ import pytest
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.tracking import forest as forest_mod
 from kiosk_mocap.tracking.features import (BACKGROUND_M, depth_features, feature_matrix,
-                                           person_depth, random_pool)
+                                           person_depth, random_pool, top_cut_width)
 from kiosk_mocap.tracking.forest import forest_from_sklearn
 from kiosk_mocap.tracking.model import TrackerModel
 
@@ -217,3 +217,84 @@ def test_part_weights_by_hand():
     half = part_weights(counts, balance=0.5)
     np.testing.assert_allclose(half[1:] / half[1:].mean(), half[1:])
     np.testing.assert_allclose(half[1] / half[3], np.sqrt(6.0))
+
+
+def test_top_cut_width_by_hand():
+    mask = np.zeros((4, 12), bool)
+    depth = np.zeros((4, 12), np.uint16)
+    assert top_cut_width(mask, depth, 100.0) == 0.0
+    mask[1:, :] = True                                  # the person below the first row only
+    depth[:] = 2000
+    assert top_cut_width(mask, depth, 100.0) == 0.0
+    # two runs along the first row: 2 pixels at 2 m (0.04 m) and 4 pixels at 3 m whose last
+    # has no reading, so 3 pixels at a median 3 m: 3 * 3 / 100 = 0.09 m
+    mask[0] = False
+    mask[0, 1:3] = True
+    mask[0, 5:9] = True
+    depth[0] = 0
+    depth[0, 1:3] = 2000
+    depth[0, 5:9] = (3000, 3000, 4000, 0)
+    assert top_cut_width(mask, depth, 100.0) == pytest.approx(0.09)
+
+
+def test_model_with_a_cut_off_forest_round_trips(tmp_path):
+    rng = np.random.default_rng(5)
+    rf, dm, rows, cols, x, pool = _fitted(rng, trees=2, depth=5)
+    forest = forest_from_sklearn(rf.estimators_, [rf.classes_] * trees_of(rf), 32, pool)
+    cut = forest_from_sklearn(rf.estimators_[1:], [rf.classes_], 32, pool)  # one tree alone
+    weight = np.linspace(0.5, 2.0, 32)
+    model = TrackerModel(forest, np.linspace(0.01, 0.1, 20), part_weight=weight,
+                         cut_forest=cut)
+    path = tmp_path / "m.npz"
+    model.save(path)
+    back = TrackerModel.load(path)
+    assert back.cut_forest.trees == 1 and back.cut_forest.depth == cut.depth
+    np.testing.assert_array_equal(back.cut_forest.leaves(dm, rows, cols, 100.0),
+                                  cut.leaves(dm, rows, cols, 100.0))
+    # cut off: the mean of the two forests' probabilities, each weighted and renormalised
+    def weighted(p):
+        p = p.astype(np.float64) * weight
+        return p / p.sum(axis=1, keepdims=True)
+    main = weighted(back.forest.predict(dm, rows, cols, 100.0))
+    other = weighted(back.cut_forest.predict(dm, rows, cols, 100.0))
+    np.testing.assert_allclose(back.part_probabilities(dm, rows, cols, 100.0), main,
+                               rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(back.part_probabilities(dm, rows, cols, 100.0, cut_off=True),
+                               0.5 * (main + other), rtol=1e-5, atol=1e-7)
+    assert not np.allclose(main, other)
+    # without one, cut_off changes nothing
+    plain = TrackerModel(back.forest, back.push_m, part_weight=weight)
+    np.testing.assert_array_equal(plain.part_probabilities(dm, rows, cols, 100.0, True),
+                                  plain.part_probabilities(dm, rows, cols, 100.0))
+
+
+@pytest.mark.parametrize("top_rows, top_cols, cut_off", [
+    (slice(10, 160), slice(100, 200), False),     # the person below the top of the image
+    (slice(0, 160), slice(100, 200), True),       # a torso cut off: 100 px at 2 m, 0.7 m
+    (slice(0, 20), slice(145, 160), False),       # only a head's 15 px (0.1 m) reach it
+])
+def test_tracker_adds_the_cut_off_forest_where_the_top_cuts_a_torso_off(top_rows, top_cols,
+                                                                        cut_off):
+    from kiosk_mocap.body.camera import kinect_intrinsics
+    from kiosk_mocap.tracking.tracker import Tracker
+    rf, _, _, _, _, pool = _fitted(np.random.default_rng(5), trees=2, depth=5)
+    model = TrackerModel(
+        forest_from_sklearn(rf.estimators_[:1], [rf.classes_], 32, pool),
+        np.zeros(20), cut_forest=forest_from_sklearn(rf.estimators_[1:], [rf.classes_], 32,
+                                                     pool))
+    intr = kinect_intrinsics(320)
+    depth = np.full((240, 320), 3500, np.uint16)
+    mask = np.zeros(depth.shape, bool)
+    mask[20:160, 100:200] = True
+    mask[top_rows, top_cols] = True
+    depth[mask] = 2000
+    assert (top_cut_width(mask, depth, intr.fx) >= model.cut_width_m) == cut_off
+    tracker = Tracker(intr, model)
+    points, probs, step = tracker.classify(depth, mask)
+    rows, cols = np.nonzero(mask[::step, ::step])
+    expect = model.part_probabilities(person_depth(depth, mask), rows * step, cols * step,
+                                      intr.fx, cut_off=cut_off)
+    np.testing.assert_array_equal(probs, expect)
+    other = model.part_probabilities(person_depth(depth, mask), rows * step, cols * step,
+                                     intr.fx, cut_off=not cut_off)
+    assert not np.allclose(probs, other)
