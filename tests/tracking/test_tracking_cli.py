@@ -126,6 +126,7 @@ def test_shipped_model_is_small_and_loads():
     assert SHIPPED.is_file() and SHIPPED.stat().st_size < 30e6
     m = TrackerModel.load()
     assert m.forest.trees >= 3 and m.forest.classes == 32
+    assert m.cut_forest.trees >= 1 and m.cut_forest.classes == 32
     assert all(name.startswith("cmu_01_") for name in m.meta["trained_on"])
 
 
