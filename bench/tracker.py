@@ -1,9 +1,11 @@
 """Skeleton tracker speed, against the segmentation alone on the same frames.
 
-    python bench/tracker.py [--frames 90] [--width 640] [--model M]
+    python bench/tracker.py [--frames 90] [--width 640] [--model M] [--body S] [--distance M]
 
-A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away, the
-empty room first so the segmentation learns its background. Per frame, one core
+A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away (body
+seed 3, 1.49 m tall), the empty room first so the segmentation learns its background. A tall
+body near the sensor (`--body 13 --distance 2`) shows the frames where the top of the image
+cuts the torso off and the cut-off forest joins in. Per frame, one core
 (OMP_NUM_THREADS=1): the whole tracker (segmentation, forest, prior, proposals, fit, filter)
 and the segmentation alone (a second Segmenter on the same frames, in the same process),
 median ms per frame, with the stages' share (forest, prior, proposals, fit) timed inside the
@@ -57,10 +59,12 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=90)
     ap.add_argument("--width", type=int, choices=(320, 640), default=640)
     ap.add_argument("--model", default=None)
+    ap.add_argument("--body", type=int, default=3, help="body seed (3)")
+    ap.add_argument("--distance", type=float, default=2.5, help="metres (2.5)")
     args = ap.parse_args()
     model = TrackerModel.load(args.model)
-    seq = build_sequence(Motion.load(CLIP), StageOptions(distance=2.5, body=3, seed=1,
-                                                         width=args.width))
+    seq = build_sequence(Motion.load(CLIP), StageOptions(distance=args.distance, body=args.body,
+                                                         seed=1, width=args.width))
     empty = render_people(seq.background, [])
     lead = [sense(empty.depth, empty.cos, seq.camera, seq.model, seq.noise, seq.rng).mm
             for _ in range(15)]
@@ -70,6 +74,9 @@ def main() -> None:
     alone = Segmenter(tracker.intrinsics)
     forest_t = Stopwatch(model.forest.predict)
     model.forest.predict = forest_t
+    cut_t = Stopwatch(model.cut_forest.predict if model.cut_forest else None)
+    if model.cut_forest:
+        model.cut_forest.predict = cut_t
     prior_t = Stopwatch(tracker_mod.skeleton_prior)
     tracker_mod.skeleton_prior = prior_t
     prop_t = Stopwatch(proposals_mod.propose)
@@ -79,6 +86,7 @@ def main() -> None:
     for f in lead:
         tracker.update(f)
         alone.update(f[::2, ::2] if tracker.halve else f)
+    cut_t.times.clear()
     track, seg = [], []
     for f in frames:
         g = np.ascontiguousarray(f[::2, ::2]) if tracker.halve else f
@@ -97,6 +105,9 @@ def main() -> None:
           f"prior {med(prior_t.times) * 1e3:.2f} ms, proposals {med(prop_t.times) * 1e3:.1f} ms, "
           f"fit {med(fit_t.times) * 1e3:.2f} ms; "
           f"pixels classified {out.pixels} in the last frame")
+    if cut_t.times:
+        print(f"  the cut-off forest joined in {len(cut_t.times)} of {n} frames (the top of the "
+              f"image cuts the torso off): {med(cut_t.times) * 1e3:.1f} ms median there")
 
 
 if __name__ == "__main__":
