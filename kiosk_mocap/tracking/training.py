@@ -331,9 +331,6 @@ def _say_on_stderr(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-CUT_OPTIONS = ("cut_frames", "cut_width_m")
-
-
 def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike],
                   options: TrainOptions) -> tuple[int, int]:
     """The numbers of trees and of cut-off trees `model` has, after checking that it was
@@ -351,7 +348,7 @@ def _trees_to_add(model: TrackerModel, motion_paths: Sequence[str | os.PathLike]
     mine = _meta_options(options)
     cut_trees = model.cut_forest.trees if model.cut_forest is not None else 0
     # a model without cut-off trees (older ones do not record their options) takes any
-    free = {"trees", "cut_trees"} | (set(CUT_OPTIONS) if cut_trees == 0 else set())
+    free = {"trees", "cut_trees"} | ({"cut_frames", "cut_width_m"} if cut_trees == 0 else set())
     differ = sorted(k for k in mine if k not in free and theirs.get(k) != mine[k])
     if differ:
         raise InputError("the model to extend was trained with other options ("
@@ -406,12 +403,11 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
         "pixels": sum(g.pixels for g in grown),
         "render_s": round(sum(g.render_s for g in grown), 1), "train_s": round(took, 1),
     }
-    main = [g for g, (_, cut) in zip(grown, work) if not cut]
-    cut = [g for g, (_, cut) in zip(grown, work) if cut]
-    forest = _forest(main, options)
-    cut_forest = _forest(cut, options)
+    grown_main = [g for g, (_, is_cut) in zip(grown, work) if not is_cut]
+    forest = _forest(grown_main, options)
+    cut_forest = _forest([g for g, (_, is_cut) in zip(grown, work) if is_cut], options)
     if extend is None:
-        blend, push, weight = main[0].offsets.learn()
+        blend, push, weight = grown_main[0].offsets.learn()
     else:
         blend, push, weight = extend.blend, extend.push_m, extend.part_weight
         forest = _joined(extend.forest, forest)
