@@ -21,6 +21,10 @@ before its children) and decides each joint:
 - **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m).
 
+Before the walk HipCenter's proposal, the root's, is moved to its learned bone length below
+Spine where Spine and ShoulderCenter are sure (`_pelvis_below_spine`: an arm across the
+pelvis drags the lower torso's mode down), and the hips to their height below it.
+
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
 reported Tracked only with `report_confidence_m2` of supporting surface, where the two
@@ -54,6 +58,16 @@ DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")]
 
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
                    if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
+
+_HIP_CENTER, _SPINE, _SHOULDER_CENTER = (JOINT_NAMES.index(n) for n in (
+    "HipCenter", "Spine", "ShoulderCenter"))
+
+# How far the hips lie below HipCenter along the trunk (the line from ShoulderCenter through
+# Spine), as a share of the trunk (the bones HipCenter-Spine-ShoulderCenter): the median over
+# the training motions (cmu_01) in their frames with the trunk within 20 degrees of upright,
+# 0.378 left and 0.349 right (0.318 over all frames, bends included). The skeleton is scaled
+# whole to a body's height, so the share does not change with the body.
+HIP_DROP = 0.36
 
 # The joints that may take another mode of their parts (`SkeletonFit._second_choice`): not
 # the torso's (large parts, one mode) nor the hips (placed between parts, not on a mode)
@@ -232,6 +246,37 @@ class SkeletonFit:
             return None
         return modes[np.argmin(np.where(fits, step, np.inf))]
 
+    def _pelvis_below_spine(self, prop: np.ndarray, good: np.ndarray) -> None:
+        """HipCenter's proposal moved to its learned bone length below Spine, on the line
+        from ShoulderCenter through Spine, and the hips' to `HIP_DROP` of the trunk below
+        it along that line, where Spine and ShoulderCenter are good proposals a learned
+        bone length apart.
+
+        HipCenter's own proposal is the densest mode of the lower torso; where an arm hangs
+        across the pelvis (a heading of 45 degrees or so) the arm splits that blob and the
+        densest part often lies below it, 10-12 cm too low. Spine sits on the boundary of
+        the lower and the upper torso, which an arm rarely splits, and the trunk between the
+        two is nearly straight (on the true joints this placement is 2 cm off, median, and
+        7 cm at most in the bending gestures of MSRC-12). The hips, placed between the lower
+        torso's and the thigh's modes, come out a median 5-6 cm too high along the trunk
+        and 3-5 cm off across it; only their height is set. HipCenter's own confidence still
+        decides its state, and its own proposals teach the first frames' lengths."""
+        c = self.config
+        if len(self._samples[_SPINE]) < c.learn_frames or \
+                not (good[_SPINE] and good[_SHOULDER_CENTER]):
+            return
+        up = prop[_SHOULDER_CENTER] - prop[_SPINE]
+        n = np.linalg.norm(up)
+        lo, hi = c.length_ratio
+        chest = self.lengths[_SHOULDER_CENTER]
+        if not lo * chest - c.length_slack_m <= n <= hi * chest + c.length_slack_m:
+            return
+        up /= n
+        prop[_HIP_CENTER] = prop[_SPINE] - self.lengths[_SPINE] * up
+        height = (prop[DERIVED] - prop[_HIP_CENTER]) @ up
+        drop = HIP_DROP * (self.lengths[_SPINE] + chest)
+        prop[DERIVED] -= (height + drop)[:, None] * up[None, :]
+
     def update(self, proposals: np.ndarray, confidence: np.ndarray,
                candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -255,6 +300,7 @@ class SkeletonFit:
             step = np.linalg.norm(prop - prev, axis=1)
             jumped_from_tracked = (step > c.max_step_m) & was
             good &= ~((step > c.track_step_m) & was)
+        self._pelvis_below_spine(prop, good)
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)

@@ -8,7 +8,7 @@ import pytest
 from kiosk_mocap.body.camera import kinect_intrinsics
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.skeleton import JOINT_INDEX, MIRROR, PARENTS, TrackingState
-from kiosk_mocap.tracking.fit import DERIVED, SkeletonFit
+from kiosk_mocap.tracking.fit import DERIVED, HIP_DROP, SkeletonFit
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
@@ -44,7 +44,8 @@ def test_confident_proposals_are_tracked_and_kept(walk):
     np.testing.assert_allclose(fit.lengths[1:], learned, rtol=1e-9)
     for k in range(15, 40):                    # afterwards they follow slowly
         fit.update(walk[k], np.full(20, 0.01))
-    np.testing.assert_allclose(fit.lengths[1:], learned, rtol=0.03)
+    # (the hips then go to the height HIP_DROP gives them, a cm or so off this performer's)
+    np.testing.assert_allclose(fit.lengths[1:], learned, rtol=0.04)
 
 
 def test_missing_joint_is_inferred_from_the_previous_frame(walk):
@@ -78,6 +79,52 @@ def test_bad_bone_length_or_jump_is_not_tracked(walk):
     assert st[e] == I
     assert np.linalg.norm(pos[e] - walk[20][e]) < 0.1
     np.testing.assert_allclose(fit.lengths, lengths, rtol=0.05)     # lengths stay stable
+
+
+def test_the_pelvis_is_placed_below_the_spine(walk):
+    """An arm across the pelvis pulls the HipCenter proposal down; once the bone is learned
+    HipCenter goes at its length below Spine, on the line from ShoulderCenter, and the hips
+    at HIP_DROP of the trunk below it along that line, keeping their place across it."""
+    hc, sp, sc = (JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter"))
+    fit = _fit()
+    for k in range(20):
+        fit.update(walk[k], np.full(20, 0.01))
+    lower, upper = fit.lengths[sp], fit.lengths[sc]
+    prop = walk[20].copy()
+    prop[hc] += [0.0, -0.12, 0.0]
+    prop[DERIVED] += [0.0, 0.06, 0.0]
+    pos, _ = fit.update(prop, np.full(20, 0.01))
+    up = (walk[20][sc] - walk[20][sp]) / np.linalg.norm(walk[20][sc] - walk[20][sp])
+    np.testing.assert_allclose(pos[hc], walk[20][sp] - lower * up, atol=1e-9)
+    assert np.linalg.norm(pos[hc] - walk[20][hc]) < 0.03
+    for h in DERIVED:
+        np.testing.assert_allclose((pos[h] - pos[hc]) @ up, -HIP_DROP * (lower + upper),
+                                   atol=1e-9)
+        across = lambda v: v - (v @ up) * up
+        np.testing.assert_allclose(across(pos[h]), across(prop[h]), atol=1e-9)
+        assert np.linalg.norm(pos[h] - walk[20][h]) < 0.05
+    # with Spine not where it was (not a good proposal) the pelvis keeps its own proposals
+    prop = walk[21].copy()
+    prop[hc] += [0.0, -0.12, 0.0]
+    prop[sp] += [0.0, 0.5, 0.0]
+    pos, _ = fit.update(prop, np.full(20, 0.01))
+    np.testing.assert_allclose(pos[hc], prop[hc])
+
+
+def test_hip_drop_is_the_training_motions_own():
+    """HIP_DROP against the training motions' true joints: the hips' depth below HipCenter
+    along the line from ShoulderCenter through Spine, per length of those two bones, median
+    over the frames with the trunk within 20 degrees of upright."""
+    shares = []
+    for path in sorted((DATA / "cmu").glob("cmu_01_*.bvh")):
+        p = Motion.load(path).positions
+        hc, sp, sc = (p[:, JOINT_INDEX[n]] for n in ("HipCenter", "Spine", "ShoulderCenter"))
+        up = (sc - sp) / np.linalg.norm(sc - sp, axis=1, keepdims=True)
+        trunk = np.linalg.norm(sp - hc, axis=1) + np.linalg.norm(sc - sp, axis=1)
+        tilt = np.degrees(np.arccos((sc - hc)[:, 1] / np.linalg.norm(sc - hc, axis=1)))
+        for h in DERIVED:
+            shares.append((-np.einsum("fi,fi->f", p[:, h] - hc, up) / trunk)[tilt < 20])
+    assert abs(np.median(np.concatenate(shares)) - HIP_DROP) < 0.01
 
 
 def _candidates(j, modes, shares):
