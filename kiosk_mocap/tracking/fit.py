@@ -21,9 +21,11 @@ before its children) and decides each joint:
 - **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m).
 
-Before the walk HipCenter's proposal, the root's, is moved to its learned bone length below
-Spine where Spine and ShoulderCenter are sure (`_pelvis_below_spine`: an arm across the
-pelvis drags the lower torso's mode down), and the hips to their height below it.
+Before the walk, where the top of the view cuts the torso off, the torso joints are kept from
+falling below their height in the last whole frames (`_torso_not_below`); then HipCenter's
+proposal, the root's, is moved to its learned bone length below Spine where Spine and
+ShoulderCenter are sure (`_pelvis_below_spine`: an arm across the pelvis drags the lower
+torso's mode down), and the hips to their height below it.
 
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
@@ -68,6 +70,8 @@ _HIP_CENTER, _SPINE, _SHOULDER_CENTER = (JOINT_NAMES.index(n) for n in (
 # 0.378 left and 0.349 right (0.318 over all frames, bends included). The skeleton is scaled
 # whole to a body's height, so the share does not change with the body.
 HIP_DROP = 0.36
+
+_TORSO = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter")])
 
 # The joints that may take another mode of their parts (`SkeletonFit._second_choice`): not
 # the torso's (large parts, one mode) nor the hips (placed between parts, not on a mode)
@@ -158,6 +162,10 @@ class FitConfig:
     # densest mode's density and to lie within this of the joint's place in the last frame
     second_share: float = 0.1
     second_step_m: float = 0.2
+    # where the top of the view cuts the torso off, the torso joints are kept at most this
+    # far below their median height in the last `height_frames` whole frames
+    cut_height_slack_m: float = 0.03
+    height_frames: int = 30
 
 
 @dataclass
@@ -176,6 +184,7 @@ class SkeletonFit:
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
         self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
         self._last_proposals = np.full((2, JOINT_COUNT, 3), np.nan)   # previous, the one before
+        self._heights: list[np.ndarray] = []     # the torso's heights, last whole frames
 
     def lose(self) -> None:
         """The person is gone for this frame: no prior from the previous one (lengths stay)."""
@@ -277,13 +286,43 @@ class SkeletonFit:
         drop = HIP_DROP * (self.lengths[_SPINE] + chest)
         prop[DERIVED] -= (height + drop)[:, None] * up[None, :]
 
+    def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, cut_off: bool
+                         ) -> None:
+        """Where the top of the view cuts the torso off, the torso joints' proposals raised
+        to `cut_height_slack_m` below their median height (along `up`) in the last
+        `height_frames` whole frames they were Tracked in.
+
+        With the head out of view the forest takes each torso part for the one above it,
+        and the torso joints come out 10-12 cm low; a person whose torso the top of the
+        view cuts off is standing (sitting or crouching brings them back into view), so
+        their torso is as high as when they were whole."""
+        if up is None or not cut_off or len(self._heights) < self.config.learn_frames:
+            return
+        with np.errstate(all="ignore"):
+            lowest = np.nanmedian(np.array(self._heights), axis=0) - \
+                self.config.cut_height_slack_m
+        height = prop[_TORSO] @ up
+        low = height < lowest                                  # nan: False
+        prop[_TORSO[low]] += (lowest - height)[low, None] * up[None, :]
+
+    def _note_heights(self, pos: np.ndarray, states: np.ndarray, up: np.ndarray | None,
+                      cut_off: bool) -> None:
+        if up is None or cut_off:
+            return
+        tracked = states[_TORSO] == TrackingState.TRACKED
+        self._heights = (self._heights + [np.where(tracked, pos[_TORSO] @ up, np.nan)]
+                         )[-self.config.height_frames:]
+
     def update(self, proposals: np.ndarray, confidence: np.ndarray,
-               candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None
+               candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None,
+               up: np.ndarray | None = None, cut_off: bool = False
                ) -> tuple[np.ndarray, np.ndarray]:
         """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
         states (20,) uint8. candidates (20, K, 3) and candidate_share (20, K): every mode
         of each joint's parts and its density against the densest (`Proposals.candidates`),
-        the second choices; without them a joint that does not fit goes to its prior."""
+        the second choices; without them a joint that does not fit goes to its prior. up
+        (3,): the floor's unit normal, camera space, when known; cut_off: the top of the
+        view cuts the person's torso off in this frame (`_torso_not_below`)."""
         c = self.config
         prop = np.array(proposals, dtype=np.float64)
         conf = np.array(confidence, dtype=np.float64)
@@ -300,6 +339,7 @@ class SkeletonFit:
             step = np.linalg.norm(prop - prev, axis=1)
             jumped_from_tracked = (step > c.max_step_m) & was
             good &= ~((step > c.track_step_m) & was)
+        self._torso_not_below(prop, up, cut_off)
         self._pelvis_below_spine(prop, good)
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
@@ -351,6 +391,7 @@ class SkeletonFit:
         states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
         pos[states == TrackingState.NOT_TRACKED] = np.nan
         self._learn(pos, states)
+        self._note_heights(pos, states, up, cut_off)
         self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()

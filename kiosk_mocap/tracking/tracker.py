@@ -75,10 +75,15 @@ class Tracker:
         self.max_points = max_points
         self._person = 0
 
-    def classify(self, depth_mm: np.ndarray, mask: np.ndarray
+    def torso_cut_off(self, depth_mm: np.ndarray, mask: np.ndarray) -> bool:
+        """The first image row crosses the person at least the model's `cut_width_m` wide:
+        the top of the view cuts their torso off, not just a head or a raised hand."""
+        return top_cut_width(mask, depth_mm, self.intrinsics.fx) >= self.model.cut_width_m
+
+    def classify(self, depth_mm: np.ndarray, mask: np.ndarray, cut_off: bool | None = None
                  ) -> tuple[np.ndarray, np.ndarray, int]:
         """Part probabilities of a subsample of the mask's pixels: (points (N, 3), probs
-        (N, classes), grid step)."""
+        (N, classes), grid step). cut_off: `torso_cut_off`, worked out when not given."""
         count = int(mask.sum())
         step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
         sub = np.zeros_like(mask)
@@ -86,9 +91,10 @@ class Tracker:
         rows, cols = np.nonzero(sub)
         depth_m = person_depth(depth_mm, mask)
         m = self.model
-        cut_off = m.cut_forest is not None and \
-            top_cut_width(mask, depth_mm, self.intrinsics.fx) >= m.cut_width_m
-        probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx, cut_off)
+        if cut_off is None:
+            cut_off = self.torso_cut_off(depth_mm, mask)
+        probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx,
+                                     cut_off and m.cut_forest is not None)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:
@@ -114,15 +120,18 @@ class Tracker:
             if self.filter is not None:
                 self.filter.update(np.zeros((JOINT_COUNT, 3)), none)
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
-        points, probs, step = self.classify(d, mask)
+        cut_off = self.torso_cut_off(d, mask)
+        points, probs, step = self.classify(d, mask, cut_off)
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,
                                     props.pair_conf, props.pair_left, props.side, PAIRS,
                                     PAIR_RIGHT)
+        floor = self.segmenter.floor
+        up = None if floor is None else np.asarray(floor.normal, dtype=np.float64)
         positions, states = self.fit.update(sided, conf, props.candidates,
-                                            props.candidate_share)
+                                            props.candidate_share, up, cut_off)
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

@@ -111,6 +111,30 @@ def test_the_pelvis_is_placed_below_the_spine(walk):
     np.testing.assert_allclose(pos[hc], prop[hc])
 
 
+def test_a_torso_cut_off_at_the_top_keeps_its_height(walk):
+    """Where the view cuts the torso off, the forest puts the torso joints low; they are
+    raised to 3 cm below their median height in the last whole frames, along the floor's
+    normal, and only there."""
+    sp, sc = JOINT_INDEX["Spine"], JOINT_INDEX["ShoulderCenter"]
+    up = np.array([0.0, 1.0, 0.0])
+    prop = walk[40].copy()
+    prop[[sp, sc]] += [0.0, -0.12, 0.0]
+    without, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, cut_off=False)
+    pos, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, cut_off=True)
+    for j in (sp, sc):
+        lowest = np.median(walk[10:40, j, 1]) - 0.03          # the last 30 whole frames
+        assert prop[j, 1] < lowest
+        np.testing.assert_allclose(pos[j], [prop[j, 0], lowest, prop[j, 2]], atol=1e-9)
+        np.testing.assert_allclose(without[j], prop[j])
+
+
+def _fit_after(walk, frames):
+    fit = _fit()
+    for k in range(frames):
+        fit.update(walk[k], np.full(20, 0.01), up=np.array([0.0, 1.0, 0.0]))
+    return fit
+
+
 def test_hip_drop_is_the_training_motions_own():
     """HIP_DROP against the training motions' true joints: the hips' depth below HipCenter
     along the line from ShoulderCenter through Spine, per length of those two bones, median
