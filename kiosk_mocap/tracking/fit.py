@@ -54,15 +54,16 @@ from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, JOINT_NAMES, MIRROR, PARENTS, TrackingState
 
 # The hips have no body part of their own: they are placed between the lower torso's and the
-# thigh's parts (`proposals.BOUNDARY`), often 10-20 cm off, so they are never reported
-# Tracked ("a confident visible proposal"), only Inferred.
+# thigh's parts (`proposals.BOUNDARY`; their height then from HipCenter, `HIP_DROP`), often
+# 5-10 cm off, so they are never reported Tracked ("a confident visible proposal"), only
+# Inferred.
 DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")])
 
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
                    if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
 
-_HIP_CENTER, _SPINE, _SHOULDER_CENTER = (JOINT_NAMES.index(n) for n in (
-    "HipCenter", "Spine", "ShoulderCenter"))
+_TORSO = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter")])
+_HIP_CENTER, _SPINE, _SHOULDER_CENTER = _TORSO
 
 # How far the hips lie below HipCenter along the trunk (the line from ShoulderCenter through
 # Spine), as a share of the trunk (the bones HipCenter-Spine-ShoulderCenter): the median over
@@ -70,8 +71,6 @@ _HIP_CENTER, _SPINE, _SHOULDER_CENTER = (JOINT_NAMES.index(n) for n in (
 # 0.378 left and 0.349 right (0.318 over all frames, bends included). The skeleton is scaled
 # whole to a body's height, so the share does not change with the body.
 HIP_DROP = 0.36
-
-_TORSO = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter")])
 
 # The joints that may take another mode of their parts (`SkeletonFit._second_choice`): not
 # the torso's (large parts, one mode) nor the hips (placed between parts, not on a mode)
@@ -289,8 +288,8 @@ class SkeletonFit:
     def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, cut_off: bool
                          ) -> None:
         """Where the top of the view cuts the torso off, the torso joints' proposals raised
-        to `cut_height_slack_m` below their median height (along `up`) in the last
-        `height_frames` whole frames they were Tracked in.
+        to `cut_height_slack_m` below their median height (along `up`) over the last
+        `height_frames` whole frames, where they were Tracked.
 
         With the head out of view the forest takes each torso part for the one above it,
         and the torso joints come out 10-12 cm low; a person whose torso the top of the
@@ -298,15 +297,17 @@ class SkeletonFit:
         their torso is as high as when they were whole."""
         if up is None or not cut_off or len(self._heights) < self.config.learn_frames:
             return
-        with np.errstate(all="ignore"):
-            lowest = np.nanmedian(np.array(self._heights), axis=0) - \
-                self.config.cut_height_slack_m
+        heights = np.array(self._heights)
+        seen = np.isfinite(heights).any(axis=0)
+        lowest = np.full(len(_TORSO), np.nan)
+        lowest[seen] = np.nanmedian(heights[:, seen], axis=0) - self.config.cut_height_slack_m
         height = prop[_TORSO] @ up
         low = height < lowest                                  # nan: False
         prop[_TORSO[low]] += (lowest - height)[low, None] * up[None, :]
 
     def _note_heights(self, pos: np.ndarray, states: np.ndarray, up: np.ndarray | None,
                       cut_off: bool) -> None:
+        """The torso joints' heights along `up` in a whole frame (nan where not Tracked)."""
         if up is None or cut_off:
             return
         tracked = states[_TORSO] == TrackingState.TRACKED
