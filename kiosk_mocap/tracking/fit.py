@@ -25,7 +25,8 @@ Before the walk, where the top of the view cuts the torso off, the torso joints 
 falling below their height in the last whole frames (`_torso_not_below`); then HipCenter's
 proposal, the root's, is moved to its learned bone length below Spine where Spine and
 ShoulderCenter are sure (`_pelvis_below_spine`: an arm across the pelvis drags the lower
-torso's mode down), and the hips to their height below it.
+torso's mode down; the trunk taken as upright where the view cuts it off), and the hips to
+their height below it.
 
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
@@ -254,9 +255,11 @@ class SkeletonFit:
             return None
         return modes[np.argmin(np.where(fits, step, np.inf))]
 
-    def _pelvis_below_spine(self, prop: np.ndarray, good: np.ndarray) -> None:
+    def _pelvis_below_spine(self, prop: np.ndarray, good: np.ndarray,
+                            upright: np.ndarray | None = None) -> None:
         """HipCenter's proposal moved to its learned bone length below Spine, on the line
-        from ShoulderCenter through Spine, and the hips' to `HIP_DROP` of the trunk below
+        from ShoulderCenter through Spine (or along `upright`, the floor's normal, where the
+        top of the view cuts the torso off), and the hips' to `HIP_DROP` of the trunk below
         it along that line, where Spine and ShoulderCenter are good proposals a learned
         bone length apart.
 
@@ -268,7 +271,10 @@ class SkeletonFit:
         7 cm at most in the bending gestures of MSRC-12). The hips, placed between the lower
         torso's and the thigh's modes, come out a median 5-6 cm too high along the trunk
         and 3-5 cm off across it; only their height is set. HipCenter's own confidence still
-        decides its state, and its own proposals teach the first frames' lengths."""
+        decides its state, and its own proposals teach the first frames' lengths. Where the
+        top of the view cuts the torso off, ShoulderCenter is above it or on the chest under
+        its edge and that line is off (a median 15 degrees on the development walks); the
+        person is standing there (`_torso_not_below`), so the trunk is taken as upright."""
         c = self.config
         if len(self._samples[_SPINE]) < c.learn_frames or \
                 not (good[_SPINE] and good[_SHOULDER_CENTER]):
@@ -279,7 +285,7 @@ class SkeletonFit:
         chest = self.lengths[_SHOULDER_CENTER]
         if not lo * chest - c.length_slack_m <= n <= hi * chest + c.length_slack_m:
             return
-        up /= n
+        up = up / n if upright is None else upright
         prop[_HIP_CENTER] = prop[_SPINE] - self.lengths[_SPINE] * up
         height = (prop[DERIVED] - prop[_HIP_CENTER]) @ up
         drop = HIP_DROP * (self.lengths[_SPINE] + chest)
@@ -341,7 +347,7 @@ class SkeletonFit:
             jumped_from_tracked = (step > c.max_step_m) & was
             good &= ~((step > c.track_step_m) & was)
         self._torso_not_below(prop, up, cut_off)
-        self._pelvis_below_spine(prop, good)
+        self._pelvis_below_spine(prop, good, up if cut_off else None)
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)

@@ -128,10 +128,21 @@ def test_a_torso_cut_off_at_the_top_keeps_its_height(walk):
         np.testing.assert_allclose(without[j], prop[j])
 
 
-def _fit_after(walk, frames):
+def test_a_torso_cut_off_at_the_top_is_taken_as_upright(walk):
+    """Where the view cuts the torso off, HipCenter goes below Spine along the floor's
+    normal, not along the line from ShoulderCenter (which may be above the view)."""
+    hc, sp = JOINT_INDEX["HipCenter"], JOINT_INDEX["Spine"]
+    up = np.array([0.0, 0.96, 0.28])                 # a sensor tilted 16 degrees
+    fit = _fit_after(walk, 40, up)
+    pos, _ = fit.update(walk[40], np.full(20, 0.01), up=up, cut_off=True)
+    np.testing.assert_allclose(pos[sp], walk[40][sp])           # high enough already
+    np.testing.assert_allclose(pos[hc], walk[40][sp] - fit.lengths[sp] * up, atol=1e-9)
+
+
+def _fit_after(walk, frames, up=(0.0, 1.0, 0.0)):
     fit = _fit()
     for k in range(frames):
-        fit.update(walk[k], np.full(20, 0.01), up=np.array([0.0, 1.0, 0.0]))
+        fit.update(walk[k], np.full(20, 0.01), up=np.array(up))
     return fit
 
 
