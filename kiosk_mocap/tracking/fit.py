@@ -279,17 +279,17 @@ class SkeletonFit:
         if len(self._samples[_SPINE]) < c.learn_frames or \
                 not (good[_SPINE] and good[_SHOULDER_CENTER]):
             return
-        up = prop[_SHOULDER_CENTER] - prop[_SPINE]
-        n = np.linalg.norm(up)
+        trunk = prop[_SHOULDER_CENTER] - prop[_SPINE]
+        n = np.linalg.norm(trunk)
         lo, hi = c.length_ratio
         chest = self.lengths[_SHOULDER_CENTER]
         if not lo * chest - c.length_slack_m <= n <= hi * chest + c.length_slack_m:
             return
-        up = up / n if upright is None else upright
-        prop[_HIP_CENTER] = prop[_SPINE] - self.lengths[_SPINE] * up
-        height = (prop[DERIVED] - prop[_HIP_CENTER]) @ up
+        trunk = trunk / n if upright is None else upright
+        prop[_HIP_CENTER] = prop[_SPINE] - self.lengths[_SPINE] * trunk
+        height = (prop[DERIVED] - prop[_HIP_CENTER]) @ trunk
         drop = HIP_DROP * (self.lengths[_SPINE] + chest)
-        prop[DERIVED] -= (height + drop)[:, None] * up[None, :]
+        prop[DERIVED] -= (height + drop)[:, None] * trunk[None, :]
 
     def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, cut_off: bool
                          ) -> None:

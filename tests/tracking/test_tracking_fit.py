@@ -29,6 +29,14 @@ def _fit():
     return SkeletonFit(kinect_intrinsics(320))
 
 
+def _fit_after(walk, frames, up=(0.0, 1.0, 0.0)):
+    """A fit that has seen the first frames of the walk, whole, above a floor of normal up."""
+    fit = _fit()
+    for k in range(frames):
+        fit.update(walk[k], np.full(20, 0.01), up=np.array(up))
+    return fit
+
+
 def _bones(p):
     return np.linalg.norm(p[1:] - p[PARENTS[1:]], axis=1)
 
@@ -137,13 +145,6 @@ def test_a_torso_cut_off_at_the_top_is_taken_as_upright(walk):
     pos, _ = fit.update(walk[40], np.full(20, 0.01), up=up, cut_off=True)
     np.testing.assert_allclose(pos[sp], walk[40][sp])           # high enough already
     np.testing.assert_allclose(pos[hc], walk[40][sp] - fit.lengths[sp] * up, atol=1e-9)
-
-
-def _fit_after(walk, frames, up=(0.0, 1.0, 0.0)):
-    fit = _fit()
-    for k in range(frames):
-        fit.update(walk[k], np.full(20, 0.01), up=np.array(up))
-    return fit
 
 
 def test_hip_drop_is_the_training_motions_own():
