@@ -21,12 +21,12 @@ before its children) and decides each joint:
 - **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m).
 
-Before the walk, where the top of the view cuts the torso off, the torso joints are kept from
-falling below their height in the last whole frames (`_torso_not_below`); then HipCenter's
-proposal, the root's, is moved to its learned bone length below Spine where Spine and
-ShoulderCenter are sure (`_pelvis_below_spine`: an arm across the pelvis drags the lower
-torso's mode down; the trunk taken as upright where the view cuts it off), and the hips to
-their height below it.
+Before the walk, where the top of the view cuts the person's head or torso off, the torso
+joints are kept from falling below their height in the last whole frames
+(`_torso_not_below`); then HipCenter's proposal, the root's, is moved to its learned bone
+length below Spine where Spine and ShoulderCenter are sure (`_pelvis_below_spine`: an arm
+across the pelvis drags the lower torso's mode down; the trunk taken as upright where the
+view cuts the torso off), and the hips to their height below it.
 
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
@@ -162,10 +162,17 @@ class FitConfig:
     # densest mode's density and to lie within this of the joint's place in the last frame
     second_share: float = 0.1
     second_step_m: float = 0.2
-    # where the top of the view cuts the torso off, the torso joints are kept at most this
-    # far below their median height in the last `height_frames` whole frames
+    # how wide the top of the view crosses the person (`features.top_cut_width`) where it
+    # cuts their head off, or more (a raised hand is narrower), and where it cuts their torso
+    # off (as wide as the shipped model's cut-off forest needs, `TrackerModel.cut_width_m`)
+    head_cut_m: float = 0.10
+    torso_cut_m: float = 0.25
+    # where the head or more is cut off, the torso joints are kept at most this far below
+    # their median height in the last `height_frames` whole frames, unless they are more
+    # than `max_raise_m` below it (crouching with a hand up)
     cut_height_slack_m: float = 0.03
     height_frames: int = 30
+    max_raise_m: float = 0.4
 
 
 @dataclass
@@ -291,30 +298,33 @@ class SkeletonFit:
         drop = HIP_DROP * (self.lengths[_SPINE] + chest)
         prop[DERIVED] -= (height + drop)[:, None] * trunk[None, :]
 
-    def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, cut_off: bool
+    def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, head_cut: bool
                          ) -> None:
-        """Where the top of the view cuts the torso off, the torso joints' proposals raised
-        to `cut_height_slack_m` below their median height (along `up`) over the last
-        `height_frames` whole frames, where they were Tracked.
+        """Where the top of the view cuts the head or more off, the torso joints' proposals
+        raised to `cut_height_slack_m` below their median height (along `up`) over the last
+        `height_frames` whole frames, where they were Tracked, unless that is more than
+        `max_raise_m` up.
 
         With the head out of view the forest takes each torso part for the one above it,
-        and the torso joints come out 10-12 cm low; a person whose torso the top of the
+        and the torso joints come out 10-12 cm low; a person whose head the top of the
         view cuts off is standing (sitting or crouching brings them back into view), so
-        their torso is as high as when they were whole."""
-        if up is None or not cut_off or len(self._heights) < self.config.learn_frames:
+        their torso is as high as when they were whole. A raised hand can cross the top as
+        wide as a head: a torso far below its height then is a person crouching."""
+        c = self.config
+        if up is None or not head_cut or len(self._heights) < c.learn_frames:
             return
         heights = np.array(self._heights)
         seen = np.isfinite(heights).any(axis=0)
         lowest = np.full(len(_TORSO), np.nan)
-        lowest[seen] = np.nanmedian(heights[:, seen], axis=0) - self.config.cut_height_slack_m
-        height = prop[_TORSO] @ up
-        low = height < lowest                                  # nan: False
-        prop[_TORSO[low]] += (lowest - height)[low, None] * up[None, :]
+        lowest[seen] = np.nanmedian(heights[:, seen], axis=0) - c.cut_height_slack_m
+        raise_m = lowest - prop[_TORSO] @ up
+        low = (raise_m > 0) & (raise_m <= c.max_raise_m)           # nan: False
+        prop[_TORSO[low]] += raise_m[low, None] * up[None, :]
 
     def _note_heights(self, pos: np.ndarray, states: np.ndarray, up: np.ndarray | None,
-                      cut_off: bool) -> None:
+                      head_cut: bool) -> None:
         """The torso joints' heights along `up` in a whole frame (nan where not Tracked)."""
-        if up is None or cut_off:
+        if up is None or head_cut:
             return
         tracked = states[_TORSO] == TrackingState.TRACKED
         self._heights = (self._heights + [np.where(tracked, pos[_TORSO] @ up, np.nan)]
@@ -322,14 +332,15 @@ class SkeletonFit:
 
     def update(self, proposals: np.ndarray, confidence: np.ndarray,
                candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None,
-               up: np.ndarray | None = None, cut_off: bool = False
+               up: np.ndarray | None = None, top_cut_m: float = 0.0
                ) -> tuple[np.ndarray, np.ndarray]:
         """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
         states (20,) uint8. candidates (20, K, 3) and candidate_share (20, K): every mode
         of each joint's parts and its density against the densest (`Proposals.candidates`),
         the second choices; without them a joint that does not fit goes to its prior. up
-        (3,): the floor's unit normal, camera space, when known; cut_off: the top of the
-        view cuts the person's torso off in this frame (`_torso_not_below`)."""
+        (3,): the floor's unit normal, camera space, when known; top_cut_m: how wide the
+        top of the view crosses the person in this frame (`features.top_cut_width`; see
+        `head_cut_m`, `torso_cut_m`)."""
         c = self.config
         prop = np.array(proposals, dtype=np.float64)
         conf = np.array(confidence, dtype=np.float64)
@@ -346,8 +357,9 @@ class SkeletonFit:
             step = np.linalg.norm(prop - prev, axis=1)
             jumped_from_tracked = (step > c.max_step_m) & was
             good &= ~((step > c.track_step_m) & was)
-        self._torso_not_below(prop, up, cut_off)
-        self._pelvis_below_spine(prop, good, up if cut_off else None)
+        head_cut = top_cut_m >= c.head_cut_m
+        self._torso_not_below(prop, up, head_cut)
+        self._pelvis_below_spine(prop, good, up if top_cut_m >= c.torso_cut_m else None)
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)
@@ -398,7 +410,7 @@ class SkeletonFit:
         states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
         pos[states == TrackingState.NOT_TRACKED] = np.nan
         self._learn(pos, states)
-        self._note_heights(pos, states, up, cut_off)
+        self._note_heights(pos, states, up, head_cut)
         self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()

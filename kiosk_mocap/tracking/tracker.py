@@ -120,8 +120,8 @@ class Tracker:
             if self.filter is not None:
                 self.filter.update(np.zeros((JOINT_COUNT, 3)), none)
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
-        cut_off = self.torso_cut_off(d, mask)
-        points, probs, step = self.classify(d, mask, cut_off)
+        top_cut = top_cut_width(mask, d, self.intrinsics.fx)
+        points, probs, step = self.classify(d, mask, top_cut >= self.model.cut_width_m)
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
@@ -131,7 +131,7 @@ class Tracker:
         floor = self.segmenter.floor
         up = None if floor is None else np.asarray(floor.normal, dtype=np.float64)
         positions, states = self.fit.update(sided, conf, props.candidates,
-                                            props.candidate_share, up, cut_off)
+                                            props.candidate_share, up, top_cut)
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

@@ -119,32 +119,42 @@ def test_the_pelvis_is_placed_below_the_spine(walk):
     np.testing.assert_allclose(pos[hc], prop[hc])
 
 
-def test_a_torso_cut_off_at_the_top_keeps_its_height(walk):
-    """Where the view cuts the torso off, the forest puts the torso joints low; they are
-    raised to 3 cm below their median height in the last whole frames, along the floor's
-    normal, and only there."""
+@pytest.mark.parametrize("top_cut_m", [0.12, 0.3])
+def test_a_head_or_torso_cut_off_at_the_top_keeps_its_height(walk, top_cut_m):
+    """Where the view cuts the head (0.12 m of the top row) or the torso (0.3 m) off, the
+    forest puts the torso joints low; they are raised to 3 cm below their median height in
+    the last whole frames, along the floor's normal, and only there: not where the top row
+    crosses a raised hand (0.05 m), nor for a person 0.5 m lower (crouching)."""
     sp, sc = JOINT_INDEX["Spine"], JOINT_INDEX["ShoulderCenter"]
     up = np.array([0.0, 1.0, 0.0])
     prop = walk[40].copy()
     prop[[sp, sc]] += [0.0, -0.12, 0.0]
-    without, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, cut_off=False)
-    pos, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, cut_off=True)
+    pos, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, top_cut_m=top_cut_m)
+    hand, _ = _fit_after(walk, 40).update(prop, np.full(20, 0.01), up=up, top_cut_m=0.05)
     for j in (sp, sc):
         lowest = np.median(walk[10:40, j, 1]) - 0.03          # the last 30 whole frames
         assert prop[j, 1] < lowest
         np.testing.assert_allclose(pos[j], [prop[j, 0], lowest, prop[j, 2]], atol=1e-9)
-        np.testing.assert_allclose(without[j], prop[j])
+        np.testing.assert_allclose(hand[j], prop[j])
+    crouch = walk[40] - [0.0, 0.5, 0.0]
+    pos, _ = _fit_after(walk, 40).update(crouch, np.full(20, 0.01), up=up, top_cut_m=top_cut_m)
+    whole, _ = _fit_after(walk, 40).update(crouch, np.full(20, 0.01), up=up)
+    np.testing.assert_allclose(pos, whole)
 
 
-def test_a_torso_cut_off_at_the_top_is_taken_as_upright(walk):
+@pytest.mark.parametrize("top_cut_m, upright", [(0.3, True), (0.12, False)])
+def test_a_torso_cut_off_at_the_top_is_taken_as_upright(walk, top_cut_m, upright):
     """Where the view cuts the torso off, HipCenter goes below Spine along the floor's
-    normal, not along the line from ShoulderCenter (which may be above the view)."""
-    hc, sp = JOINT_INDEX["HipCenter"], JOINT_INDEX["Spine"]
+    normal, not along the line from ShoulderCenter (which may be above the view); where it
+    cuts only the head off, that line is still the trunk."""
+    hc, sp, sc = (JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter"))
     up = np.array([0.0, 0.96, 0.28])                 # a sensor tilted 16 degrees
     fit = _fit_after(walk, 40, up)
-    pos, _ = fit.update(walk[40], np.full(20, 0.01), up=up, cut_off=True)
+    pos, _ = fit.update(walk[40], np.full(20, 0.01), up=up, top_cut_m=top_cut_m)
     np.testing.assert_allclose(pos[sp], walk[40][sp])           # high enough already
-    np.testing.assert_allclose(pos[hc], walk[40][sp] - fit.lengths[sp] * up, atol=1e-9)
+    trunk = walk[40][sc] - walk[40][sp]
+    trunk = up if upright else trunk / np.linalg.norm(trunk)
+    np.testing.assert_allclose(pos[hc], walk[40][sp] - fit.lengths[sp] * trunk, atol=1e-9)
 
 
 def test_hip_drop_is_the_training_motions_own():
