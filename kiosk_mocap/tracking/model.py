@@ -126,6 +126,14 @@ class TrackerModel:
         return cls(forest, push, bandwidth, blend, weight, meta, cut_forest)
 
 
+def as_stored(forest: Forest | None) -> Forest | None:
+    """The forest as a model file holds it, and so as the tracker runs it once loaded
+    (`_stored`: half-precision leaf probabilities, the walk's float32 thresholds)."""
+    if forest is None:
+        return None
+    return forest_from_arrays(_stored(forest), forest.meta)
+
+
 def _stored(forest: Forest) -> dict[str, np.ndarray]:
     arrays = forest.arrays()
     arrays["leaf_probs"] = arrays["leaf_probs"].astype(np.float16)

@@ -11,13 +11,18 @@ number of trees or of jobs growing them at once; scikit-learn grows each tree (a
 subset of the pool tried at every node, as a randomized forest does), and the trees are
 converted to the numpy `Forest`, which is all the tracker needs at run time.
 
-The depth push-in of each joint is learned on the first `offset_frames` of tree 0's frames:
-the mean-shift mode of the joint's true parts (as `proposals.propose` finds it) against the
-true joint depth, median over frames; so is the share along the line between their two
-parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie, and so are the part
-weights (`part_weights`: the small parts, hands, wrists, feet, are rarer among the training
-pixels, and the forest's probabilities carry that rarity). `relearn_offsets` learns them
-again alone (same frames, no forest) after a change to the proposals.
+The depth push-in of each joint is learned from the grown forest's own output, as Shotton
+et al. learned theirs on held-out images (`forest_offsets`): on `offset_frames` frames of
+their own (drawn from the seed, apart from every tree's frames), the mean-shift mode of the
+joint's parts as the tracker finds them (`Tracker.classify`, `proposals.propose`) against
+the true joint depth, median over frames; so is the share along the line between their two
+parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie. (Learned on the true
+parts instead, they left Spine 2-3 cm high: the forest's boundary between the upper and the
+lower torso is not the true one.) The part weights (`part_weights`: the small parts, hands,
+wrists, feet, are rarer among the training pixels, and the forest's probabilities carry that
+rarity) come from the parts of tree 0's first `offset_frames` frames' pixels.
+`relearn_offsets` learns all three again for a model (no tree grown) after a change to the
+proposals.
 
 With `cut_trees`, a second, cut-off forest grows the same way on frames of its own kind of
 view only: a level sensor and a performer near it, where the image's first row crosses the
@@ -37,7 +42,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Callable, Iterator, Sequence
 
 import numpy as np
@@ -48,10 +53,11 @@ from ..body.stage import StageOptions, build_sequence
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT
 from ..sensor.depth import DepthIntrinsics
-from .features import feature_matrix, person_depth, pixel_points, random_pool, top_cut_width
+from .features import feature_matrix, person_depth, random_pool, top_cut_width
 from .forest import Forest, concatenate, forest_from_sklearn
-from .model import TrackerModel
+from .model import TrackerModel, as_stored
 from .proposals import BOUNDARY, DEFAULT_BANDWIDTH, no_blend, propose
+from .tracker import Tracker
 
 
 @dataclass
@@ -69,8 +75,8 @@ class TrainOptions:
     distance: tuple[float, float] = (1.3, 4.0)
     heading_deg: float = 80.0       # headings drawn from +-heading_deg
     noise_share: float = 0.85
-    offset_frames: int = 2000       # the first this many frames also learn the proposals'
-                                    # push-in and blend shares (medians: a few thousand do)
+    offset_frames: int = 2000       # frames the proposals' push-in and blend shares are
+                                    # learned on (medians: a few thousand do)
     # a second forest for the frames where the top of the image cuts a torso off
     # (`top_cut_width` at least cut_width_m), grown on frames of such views only
     cut_trees: int = 0
@@ -147,29 +153,10 @@ def training_frames(motions: Sequence[Motion], options: TrainOptions,
             yield TrainingFrame(f.mm, mask, f.part, f.joints[0], intrinsics)
 
 
-def _one_hot(labels: np.ndarray, classes: int) -> np.ndarray:
-    out = np.zeros((len(labels), classes), np.float32)
-    out[np.arange(len(labels)), labels] = 1.0
-    return out
-
-
-def true_modes(frame: TrainingFrame, bandwidth: np.ndarray, step: int = 2):
-    """Mean-shift modes of the true parts (as `proposals.propose` finds them): (pooled
-    modes (20, 3), boundary part modes (B, 2, 3)), nan where the parts are hardly seen."""
-    rows, cols = np.nonzero(frame.mask[::step, ::step])
-    rows, cols = rows * step, cols * step
-    pts = pixel_points(frame.depth_mm, rows, cols, frame.intrinsics)
-    props = propose(pts, _one_hot(frame.part[rows, cols], PART_COUNT + 1), frame.focal, step,
-                    np.zeros(JOINT_COUNT), bandwidth)
-    modes = props.surface.copy()
-    modes[props.confidence < 0.002] = np.nan
-    return modes, props.boundary_ends
-
-
 def learn_offsets(truth: np.ndarray, modes: np.ndarray, ends: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """From frames of truth (F, 20, 3), pooled modes (F, 20, 3) and boundary-part modes
-    (F, B, 2, 3): the blend share of each boundary joint (median over frames of the
+    """From frames of truth (F, 20, 3), pooled modes before the push (F, 20, 3; nan where
+    the parts are hardly seen) and boundary-part modes (F, B, 2, 3): the blend share of each boundary joint (median over frames of the
     projection of the truth on the line between its parts' modes) and the depth push-in of
     every joint (median of true depth minus proposed depth)."""
     blend = no_blend()
@@ -234,43 +221,50 @@ def _tree_rng(options: TrainOptions, tree: int, cut: bool = False) -> np.random.
     return np.random.default_rng([options.seed, 4 if cut else 2, tree])
 
 
-@dataclass
-class OffsetFrames:
-    """What tree 0's first `offset_frames` frames give for `learn`."""
-    truth: list = field(default_factory=list)       # (20, 3) per frame
-    modes: list = field(default_factory=list)       # pooled modes (20, 3) per frame
-    ends: list = field(default_factory=list)        # boundary part modes (B, 2, 3) per frame
-    part_counts: np.ndarray = field(default_factory=lambda: np.zeros(PART_COUNT + 1, np.int64))
+def forest_offsets(model: TrackerModel, motions: Sequence[Motion], options: TrainOptions
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(blend, push) learned from `model`'s forests on `options.offset_frames` frames of
+    their own (at most `options.frames`, as many as a tree has): each classified as the tracker does (`Tracker.classify`: its subsample of the
+    pixels, the cut-off forest where the top cuts the torso off), its modes found without
+    push or blend (`proposals.propose`), then `learn_offsets`."""
+    rng = np.random.default_rng([options.seed, 6])
+    frames = training_frames(motions, options, rng)
+    tracker = None
+    truth, modes, ends = [], [], []
+    for _ in range(min(options.frames, options.offset_frames)):
+        fr = next(frames)
+        if tracker is None or tracker.intrinsics != fr.intrinsics:
+            tracker = Tracker(fr.intrinsics, model, smoothing=None)
+        points, probs, step = tracker.classify(fr.depth_mm, fr.mask)
+        props = propose(points, probs, fr.focal, step, np.zeros(JOINT_COUNT), model.bandwidth)
+        m = props.surface.copy()
+        m[props.confidence < 0.002] = np.nan
+        truth.append(fr.joints)
+        modes.append(m)
+        ends.append(props.boundary_ends)
+    return learn_offsets(np.array(truth), np.array(modes), np.array(ends))
 
-    def add(self, frame: TrainingFrame, rows: np.ndarray, cols: np.ndarray) -> None:
-        m, e = true_modes(frame, DEFAULT_BANDWIDTH)
-        self.truth.append(frame.joints)
-        self.modes.append(m)
-        self.ends.append(e)
-        self.part_counts += np.bincount(frame.part[rows, cols], minlength=PART_COUNT + 1)
 
-    def learn(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(blend, push, part weights)."""
-        blend, push = learn_offsets(np.array(self.truth), np.array(self.modes),
-                                    np.array(self.ends))
-        return blend, push, part_weights(self.part_counts)
-
-
-def relearn_offsets(motion_paths: Sequence[str | os.PathLike], options: TrainOptions
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The (blend, push, part weights) `train` learns with these motions, options and seed,
-    without growing the forest: the first tree's first frames are rendered again and the
-    same pixels drawn (so the random stream is the same), but no features are computed. For
-    a change to the proposals that leaves the forest as it is; a model whose offsets were
-    relearned this way is the model `train` gives with the same arguments."""
+def relearn_offsets(model: TrackerModel, motion_paths: Sequence[str | os.PathLike],
+                    options: TrainOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (blend, push, part weights) `train` learns for `model`'s forests with these
+    motions, options and seed, without growing a tree: the first tree's first frames are
+    rendered again and the same pixels drawn (so the random stream is the same) for the part
+    weights, but no features are computed. For a change to the proposals that leaves the
+    forests as they are; a model whose offsets were relearned this way is the model `train`
+    gives with the same arguments."""
     motions = load_motions(motion_paths)
     rng = _tree_rng(options, 0)
     frames = training_frames(motions, options, rng)
-    learned = OffsetFrames()
+    counts = np.zeros(PART_COUNT + 1, np.int64)
     for _ in range(min(options.frames, options.offset_frames)):
         fr = next(frames)
-        learned.add(fr, *sample_pixels(fr, options.pixels_per_frame, rng))
-    return learned.learn()
+        rows, cols = sample_pixels(fr, options.pixels_per_frame, rng)
+        counts += np.bincount(fr.part[rows, cols], minlength=PART_COUNT + 1)
+    weighted = TrackerModel(model.forest, np.zeros(JOINT_COUNT), model.bandwidth, no_blend(),
+                            part_weights(counts), model.meta, model.cut_forest)
+    blend, push = forest_offsets(weighted, motions, options)
+    return blend, push, weighted.part_weight
 
 
 @dataclass
@@ -278,15 +272,15 @@ class GrownTree:
     estimator: object               # the fitted scikit-learn DecisionTreeClassifier
     pixels: int
     render_s: float
-    offsets: OffsetFrames | None    # tree 0's: what the proposals' offsets are learned from
+    part_counts: np.ndarray | None  # tree 0's: its first frames' pixels per part
 
 
 def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, tree: int,
               progress: Callable[[str], None] | None = None, cut: bool = False) -> GrownTree:
     """Tree `tree` of the forest, grown on its own `options.frames` frames (as Shotton et
     al. gave every tree its own images); with cut, of the cut-off forest, on its own
-    `options.cut_frames` frames of views cut off at the top. Tree 0's first frames also
-    learn the proposals' offsets."""
+    `options.cut_frames` frames of views cut off at the top. Tree 0's first frames' pixels
+    also count the parts for `part_weights`."""
     from sklearn.tree import DecisionTreeClassifier
 
     say = progress or (lambda text: None)
@@ -301,7 +295,7 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
     x = np.empty((count * options.pixels_per_frame, options.pool), np.float32)
     y = np.empty(len(x), np.int64)
     filled = 0
-    learned = OffsetFrames() if tree == 0 and not cut else None
+    counts = np.zeros(PART_COUNT + 1, np.int64) if tree == 0 and not cut else None
     frames = training_frames(motions, options, rng, cut=cut)
     for i in range(count):
         fr = next(frames)
@@ -310,8 +304,8 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
         x[filled:filled + len(rows)] = feature_matrix(depth_m, rows, cols, pool, fr.focal)
         y[filled:filled + len(rows)] = fr.part[rows, cols]
         filled += len(rows)
-        if learned is not None and i < options.offset_frames:
-            learned.add(fr, rows, cols)
+        if counts is not None and i < options.offset_frames:
+            counts += np.bincount(fr.part[rows, cols], minlength=PART_COUNT + 1)
         if (i + 1) % 500 == 0:
             say(f"{name}: {i + 1}/{count} frames rendered "
                 f"({time.perf_counter() - started:.0f} s)")
@@ -324,7 +318,7 @@ def grow_tree(motion_paths: Sequence[str | os.PathLike], options: TrainOptions, 
                                      [options.seed, 5 if cut else 3, tree]).integers(2 ** 31)))
     est.fit(x, y)
     say(f"{name}: {est.tree_.node_count} nodes ({time.perf_counter() - started:.0f} s)")
-    return GrownTree(est, int(len(y)), render_s, learned)
+    return GrownTree(est, int(len(y)), render_s, counts)
 
 
 def _say_on_stderr(text: str) -> None:
@@ -407,19 +401,22 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
     forest = _forest(grown_main, options)
     cut_forest = _forest([g for g, (_, is_cut) in zip(grown, work) if is_cut], options)
     if extend is None:
-        blend, push, weight = grown_main[0].offsets.learn()
+        weight = part_weights(grown_main[0].part_counts)
     else:
-        blend, push, weight = extend.blend, extend.push_m, extend.part_weight
+        weight = extend.part_weight
         forest = _joined(extend.forest, forest)
         cut_forest = _joined(extend.cut_forest, cut_forest)
         for key in ("pixels", "render_s", "train_s"):     # over both runs
             meta[key] = round(meta[key] + extend.meta.get(key, 0), 1)
     forest.meta = dict(meta, depth=forest.depth)
+    # the offsets are learned on the forests as the model file will hold them
+    model = TrackerModel(as_stored(forest), np.zeros(JOINT_COUNT), DEFAULT_BANDWIDTH.copy(),
+                         no_blend(), weight, meta, as_stored(cut_forest))
+    model.blend, model.push_m = forest_offsets(model, load_motions(motion_paths), options)
     if progress:
-        progress(f"done in {took:.0f} s: {len(forest.feature)} nodes"
+        progress(f"done in {time.perf_counter() - started:.0f} s: {len(forest.feature)} nodes"
                  + (f" and {len(cut_forest.feature)} cut-off" if cut_forest else ""))
-    return TrackerModel(forest, push, DEFAULT_BANDWIDTH.copy(), blend, weight, meta,
-                        cut_forest)
+    return model
 
 
 def _forest(grown: list[GrownTree], options: TrainOptions) -> Forest | None:

@@ -47,7 +47,6 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
         np.testing.assert_array_equal(mc.forest.arrays()[k][:nodes], ma.forest.arrays()[k])
     leaves = len(ma.forest.leaf_probs)
     np.testing.assert_array_equal(mc.forest.leaf_probs[:leaves], ma.forest.leaf_probs)
-    np.testing.assert_array_equal(mc.push_m, ma.push_m)
     # so a forest grows in stages: the 2-tree model extended to 3 is the 3-tree model
     d = tmp_path / "d.npz"
     assert main(args + ["--trees", "3", "--extend", str(a), "-o", str(d)]) == 0
@@ -64,12 +63,14 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     assert ma.forest.trees == 2 and ma.forest.depth <= 8
     assert ma.meta["trained_on"] == ["cmu_01_02.bvh"]
     assert ma.meta["options"]["heading_deg"] == 60.0
-    assert np.isfinite(ma.push_m).all() and (np.abs(ma.push_m) < 0.2).all()
-    # the proposals' offsets relearned alone (same frames, no forest) are the same
+    # learned from this small forest's own output: its torso (large parts, found even by a
+    # weak forest) lies some centimetres behind the surface it sees
+    assert np.isfinite(ma.push_m).all() and ((ma.push_m[:3] > 0.02) & (ma.push_m[:3] < 0.2)).all()
+    # the proposals' offsets relearned for the model's forest (no tree grown) are the same
     from kiosk_mocap.tracking.training import TrainOptions, relearn_offsets
     opts = TrainOptions(**{k: tuple(v) if isinstance(v, list) else v
                            for k, v in ma.meta["options"].items()})
-    blend, push, weight = relearn_offsets([TRAIN], opts)
+    blend, push, weight = relearn_offsets(ma, [TRAIN], opts)
     np.testing.assert_array_equal(push, ma.push_m)
     np.testing.assert_array_equal(blend, ma.blend)
     np.testing.assert_array_equal(weight, ma.part_weight)
@@ -85,7 +86,9 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
         np.testing.assert_array_equal(mf.cut_forest.arrays()[k], v)
     for k, v in ma.forest.arrays().items():          # the forest is the 2-tree run's
         np.testing.assert_array_equal(me.forest.arrays()[k], v)
-    np.testing.assert_array_equal(me.push_m, ma.push_m)
+    for got, want in ((mf.push_m, me.push_m), (mf.blend, me.blend),
+                      (me.part_weight, ma.part_weight)):
+        np.testing.assert_array_equal(got, want)
     assert mf.meta["options"] == me.meta["options"]
     # the run-time tracker loads and runs a model without importing scikit-learn
     code = ("import sys, numpy as np\n"
