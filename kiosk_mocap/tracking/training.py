@@ -156,9 +156,10 @@ def training_frames(motions: Sequence[Motion], options: TrainOptions,
 def learn_offsets(truth: np.ndarray, modes: np.ndarray, ends: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """From frames of truth (F, 20, 3), pooled modes before the push (F, 20, 3; nan where
-    the parts are hardly seen) and boundary-part modes (F, B, 2, 3): the blend share of each boundary joint (median over frames of the
-    projection of the truth on the line between its parts' modes) and the depth push-in of
-    every joint (median of true depth minus proposed depth)."""
+    the parts are hardly seen) and boundary-part modes (F, B, 2, 3): the blend share of each
+    boundary joint (median over frames of the projection of the truth on the line between
+    its parts' modes) and the depth push-in of every joint (median of true depth minus
+    proposed depth)."""
     blend = no_blend()
     surface = modes.copy()
     for b, j in enumerate(BOUNDARY):
@@ -224,9 +225,10 @@ def _tree_rng(options: TrainOptions, tree: int, cut: bool = False) -> np.random.
 def forest_offsets(model: TrackerModel, motions: Sequence[Motion], options: TrainOptions
                    ) -> tuple[np.ndarray, np.ndarray]:
     """(blend, push) learned from `model`'s forests on `options.offset_frames` frames of
-    their own (at most `options.frames`, as many as a tree has): each classified as the tracker does (`Tracker.classify`: its subsample of the
-    pixels, the cut-off forest where the top cuts the torso off), its modes found without
-    push or blend (`proposals.propose`), then `learn_offsets`."""
+    their own (at most `options.frames`, as many as a tree has): each classified as the
+    tracker does (`Tracker.classify`: its subsample of the pixels, the cut-off forest where
+    the top cuts the torso off), its modes found without push or blend
+    (`proposals.propose`), then `learn_offsets`."""
     rng = np.random.default_rng([options.seed, 6])
     frames = training_frames(motions, options, rng)
     tracker = None
@@ -373,7 +375,7 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
         raise InputError("training needs scikit-learn, which is not installed",
                          hint="pip install scikit-learn (needed for training only)")
     started = time.perf_counter()
-    load_motions(motion_paths)                  # bad motion files fail before any work
+    motions = load_motions(motion_paths)        # bad motion files fail before any work
     first, first_cut = (0, 0) if extend is None else _trees_to_add(extend, motion_paths,
                                                                    options)
     work = [(k, False) for k in range(first, options.trees)] + \
@@ -412,7 +414,7 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
     # the offsets are learned on the forests as the model file will hold them
     model = TrackerModel(as_stored(forest), np.zeros(JOINT_COUNT), DEFAULT_BANDWIDTH.copy(),
                          no_blend(), weight, meta, as_stored(cut_forest))
-    model.blend, model.push_m = forest_offsets(model, load_motions(motion_paths), options)
+    model.blend, model.push_m = forest_offsets(model, motions, options)
     if progress:
         progress(f"done in {time.perf_counter() - started:.0f} s: {len(forest.feature)} nodes"
                  + (f" and {len(cut_forest.feature)} cut-off" if cut_forest else ""))
