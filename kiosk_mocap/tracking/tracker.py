@@ -75,15 +75,12 @@ class Tracker:
         self.max_points = max_points
         self._person = 0
 
-    def torso_cut_off(self, depth_mm: np.ndarray, mask: np.ndarray) -> bool:
-        """The first image row crosses the person at least the model's `cut_width_m` wide:
-        the top of the view cuts their torso off, not just a head or a raised hand."""
-        return top_cut_width(mask, depth_mm, self.intrinsics.fx) >= self.model.cut_width_m
-
-    def classify(self, depth_mm: np.ndarray, mask: np.ndarray, cut_off: bool | None = None
+    def classify(self, depth_mm: np.ndarray, mask: np.ndarray, top_cut_m: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray, int]:
         """Part probabilities of a subsample of the mask's pixels: (points (N, 3), probs
-        (N, classes), grid step). cut_off: `torso_cut_off`, worked out when not given."""
+        (N, classes), grid step). top_cut_m: how wide the first image row crosses the person
+        (`features.top_cut_width`, worked out when not given); from the model's `cut_width_m`
+        (a torso, not a head or a raised hand) the cut-off forest joins in."""
         count = int(mask.sum())
         step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
         sub = np.zeros_like(mask)
@@ -91,10 +88,10 @@ class Tracker:
         rows, cols = np.nonzero(sub)
         depth_m = person_depth(depth_mm, mask)
         m = self.model
-        if cut_off is None:
-            cut_off = self.torso_cut_off(depth_mm, mask)
+        if top_cut_m is None:
+            top_cut_m = top_cut_width(mask, depth_mm, self.intrinsics.fx)
         probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx,
-                                     cut_off and m.cut_forest is not None)
+                                     top_cut_m >= m.cut_width_m and m.cut_forest is not None)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:
@@ -121,7 +118,7 @@ class Tracker:
                 self.filter.update(np.zeros((JOINT_COUNT, 3)), none)
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
         top_cut = top_cut_width(mask, d, self.intrinsics.fx)
-        points, probs, step = self.classify(d, mask, top_cut >= self.model.cut_width_m)
+        points, probs, step = self.classify(d, mask, top_cut)
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
