@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
-from .arguments import whole_number
+from .arguments import positive_number, whole_number
 
 
 def add_parser(subparsers, name):
@@ -51,10 +51,13 @@ def add_parser(subparsers, name):
                         "frames x pixels x pool float32 table in memory (1)")
     p.add_argument("--cut-trees", type=whole_number(0, 64), default=0, metavar="N",
                    help="trees of a second forest, grown on views the top of the image cuts "
-                        "a torso off (a level sensor, a tall person near it); the tracker "
-                        "adds it to the forest in such frames (0)")
+                        "a head or more off (a level sensor, a tall person near it); the "
+                        "tracker adds it to the forest in such frames (0)")
     p.add_argument("--cut-frames", type=whole_number(1, 10 ** 6), default=1200, metavar="N",
                    help="training frames to render for each cut-off tree (1200)")
+    p.add_argument("--cut-width", type=positive_number, default=0.10, metavar="M",
+                   help="a view is cut off where the image's first row crosses the performer "
+                        "at least M metres wide (0.10: a head; a raised hand is narrower)")
     p.add_argument("--extend", metavar="MODEL",
                    help="add trees to MODEL, trained with the same motions and options but "
                         "fewer --trees: only the trees it lacks are grown")
@@ -75,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     options = TrainOptions(frames=args.frames, pixels_per_frame=args.pixels, trees=args.trees,
                            depth=args.depth, pool=args.pool, tried=min(args.tried, args.pool),
                            heading_deg=float(args.heading), seed=args.seed,
-                           cut_trees=args.cut_trees, cut_frames=args.cut_frames)
+                           cut_trees=args.cut_trees, cut_frames=args.cut_frames,
+                           cut_width_m=args.cut_width)
     from ..tracking.model import TrackerModel
     extend = TrackerModel.load(args.extend) if args.extend else None
     say = None if args.quiet else (lambda t: print(t, file=sys.stderr, flush=True))

@@ -164,7 +164,7 @@ class FitConfig:
     second_step_m: float = 0.2
     # how wide the top of the view crosses the person (`features.top_cut_width`) where it
     # cuts their head off, or more (a raised hand is narrower), and where it cuts their torso
-    # off (as wide as the shipped model's cut-off forest needs, `TrackerModel.cut_width_m`)
+    # off (shoulders and more)
     head_cut_m: float = 0.10
     torso_cut_m: float = 0.25
     # where the head or more is cut off, the torso joints are kept at most this far below

@@ -26,9 +26,9 @@ proposals.
 
 With `cut_trees`, a second, cut-off forest grows the same way on frames of its own kind of
 view only: a level sensor and a performer near it, where the image's first row crosses the
-performer at least `cut_width_m` wide (a torso, not a head or a raised hand). The forest
-learns where the body goes on from the top of the body it sees, which is wrong when the view
-cuts the body off; the tracker adds the cut-off forest's opinion in such frames.
+performer at least `cut_width_m` wide (a head or more; a raised hand is narrower). The
+forest learns where the body goes on from the top of the body it sees, which is wrong when
+the view cuts the body off; the tracker adds the cut-off forest's opinion in such frames.
 
 scikit-learn is imported here only, inside `grow_tree`, and is needed for training only.
 Everything is drawn from one seed, so a model is reproduced by training again with the same
@@ -77,11 +77,11 @@ class TrainOptions:
     noise_share: float = 0.85
     offset_frames: int = 2000       # frames the proposals' push-in and blend shares are
                                     # learned on (medians: a few thousand do)
-    # a second forest for the frames where the top of the image cuts a torso off
+    # a second forest for the frames where the top of the image cuts a head or more off
     # (`top_cut_width` at least cut_width_m), grown on frames of such views only
     cut_trees: int = 0
     cut_frames: int = 1200
-    cut_width_m: float = 0.25
+    cut_width_m: float = 0.10
 
 
 @dataclass

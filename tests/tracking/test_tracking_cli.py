@@ -82,6 +82,7 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     assert main(args + cut + ["--extend", str(a), "-o", str(f)]) == 0
     me, mf = TrackerModel.load(e), TrackerModel.load(f)
     assert me.cut_forest.trees == 1 and me.meta["options"]["cut_trees"] == 1
+    assert me.cut_width_m == 0.10                   # a head cut off or more, by default
     for k, v in me.cut_forest.arrays().items():
         np.testing.assert_array_equal(mf.cut_forest.arrays()[k], v)
     for k, v in ma.forest.arrays().items():          # the forest is the 2-tree run's
@@ -90,6 +91,12 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
                       (me.part_weight, ma.part_weight)):
         np.testing.assert_array_equal(got, want)
     assert mf.meta["options"] == me.meta["options"]
+    # another cut width is another cut-off forest: its frames are other ones
+    g = tmp_path / "g.npz"
+    assert main(args + cut + ["--cut-width", "0.3", "-o", str(g)]) == 0
+    mg = TrackerModel.load(g)
+    assert mg.cut_width_m == 0.3 and mg.meta["options"]["cut_width_m"] == 0.3
+    assert not np.array_equal(mg.cut_forest.feature, me.cut_forest.feature)
     # the run-time tracker loads and runs a model without importing scikit-learn
     code = ("import sys, numpy as np\n"
             "from kiosk_mocap.tracking.model import TrackerModel\n"

@@ -268,20 +268,25 @@ def test_model_with_a_cut_off_forest_round_trips(tmp_path):
                                   plain.part_probabilities(dm, rows, cols, 100.0))
 
 
-@pytest.mark.parametrize("top_rows, top_cols, cut_off", [
-    (slice(10, 160), slice(100, 200), False),     # the person below the top of the image
-    (slice(0, 160), slice(100, 200), True),       # a torso cut off: 100 px at 2 m, 0.7 m
-    (slice(0, 20), slice(145, 160), False),       # only a head's 15 px (0.1 m) reach it
+@pytest.mark.parametrize("top_rows, top_cols, width, cut_off", [
+    (slice(10, 160), slice(100, 200), None, False),  # the person below the top of the image
+    (slice(0, 160), slice(100, 200), None, True),    # a torso cut off: 100 px at 2 m, 0.7 m
+    (slice(0, 20), slice(145, 160), None, False),    # a head's 15 px (0.105 m): not for a
+    (slice(0, 20), slice(145, 160), 0.10, True),     # model of 0.25 m cuts, but for 0.10 m
+    (slice(0, 20), slice(150, 160), 0.10, False),    # a hand's 10 px (0.07 m): for neither
 ])
-def test_tracker_adds_the_cut_off_forest_where_the_top_cuts_a_torso_off(top_rows, top_cols,
-                                                                        cut_off):
+def test_tracker_adds_the_cut_off_forest_where_the_top_cuts_the_person_off(top_rows, top_cols,
+                                                                           width, cut_off):
     from kiosk_mocap.body.camera import kinect_intrinsics
     from kiosk_mocap.tracking.tracker import Tracker
     rf, _, _, _, _, pool = _fitted(np.random.default_rng(5), trees=2, depth=5)
+    # a model that does not record its cut width is one of the first, grown on 0.25 m cuts
+    meta = {} if width is None else {"options": {"cut_width_m": width}}
     model = TrackerModel(
         forest_from_sklearn(rf.estimators_[:1], [rf.classes_], 32, pool),
-        np.zeros(20), cut_forest=forest_from_sklearn(rf.estimators_[1:], [rf.classes_], 32,
-                                                     pool))
+        np.zeros(20), meta=meta,
+        cut_forest=forest_from_sklearn(rf.estimators_[1:], [rf.classes_], 32, pool))
+    assert model.cut_width_m == (0.25 if width is None else width)
     intr = kinect_intrinsics(320)
     depth = np.full((240, 320), 3500, np.uint16)
     mask = np.zeros(depth.shape, bool)
