@@ -4,8 +4,8 @@
 
 A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away (body
 seed 3, 1.49 m tall), the empty room first so the segmentation learns its background. A tall
-body near the sensor (`--body 13 --distance 2`) shows the frames where the top of the image
-cuts the torso off and the cut-off forest joins in. Per frame, one core
+body near the sensor (`--body 13 --distance 2`) shows more of the frames where the top of the
+image cuts a head or more off and the cut-off forest joins in. Per frame, one core
 (OMP_NUM_THREADS=1): the whole tracker (segmentation, forest, prior, proposals, fit, filter)
 and the segmentation alone (a second Segmenter on the same frames, in the same process),
 median ms per frame, with the stages' share (forest, prior, proposals, fit) timed inside the
@@ -107,7 +107,7 @@ def main() -> None:
           f"pixels classified {out.pixels} in the last frame")
     if cut_t.times:
         print(f"  the cut-off forest joined in {len(cut_t.times)} of {n} frames (the top of the "
-              f"image cuts the torso off): {med(cut_t.times) * 1e3:.1f} ms median there")
+              f"image cuts a head or more off): {med(cut_t.times) * 1e3:.1f} ms median there")
 
 
 if __name__ == "__main__":

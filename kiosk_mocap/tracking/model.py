@@ -53,11 +53,15 @@ class TrackerModel:
     def part_probabilities(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                            focal: float, cut_off: bool = False) -> np.ndarray:
         """(N, classes) float32: the forest's probabilities, weighted per part; with cut_off
-        (and a cut-off forest), the mean of the two forests' weighted probabilities."""
+        (and a cut-off forest), the two forests' weighted probabilities averaged over their
+        trees, each tree counting the same (two cut-off trees beside ten others do not
+        outweigh them)."""
         probs = self._weighted(self.forest.predict(depth_m, rows, cols, focal))
         if cut_off and self.cut_forest is not None:
             cut = self._weighted(self.cut_forest.predict(depth_m, rows, cols, focal))
-            probs = np.float32(0.5) * (probs + cut)
+            share = np.float32(self.cut_forest.trees
+                               / (self.cut_forest.trees + self.forest.trees))
+            probs = (np.float32(1) - share) * probs + share * cut
         return probs
 
     def _weighted(self, probs: np.ndarray) -> np.ndarray:

@@ -251,7 +251,8 @@ def test_model_with_a_cut_off_forest_round_trips(tmp_path):
     assert back.cut_forest.trees == 1 and back.cut_forest.depth == cut.depth
     np.testing.assert_array_equal(back.cut_forest.leaves(dm, rows, cols, 100.0),
                                   cut.leaves(dm, rows, cols, 100.0))
-    # cut off: the mean of the two forests' probabilities, each weighted and renormalised
+    # cut off: the two forests' probabilities, each weighted and renormalised, averaged
+    # over their three trees (two in the forest, one cut-off)
     def weighted(p):
         p = p.astype(np.float64) * weight
         return p / p.sum(axis=1, keepdims=True)
@@ -260,7 +261,7 @@ def test_model_with_a_cut_off_forest_round_trips(tmp_path):
     np.testing.assert_allclose(back.part_probabilities(dm, rows, cols, 100.0), main,
                                rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(back.part_probabilities(dm, rows, cols, 100.0, cut_off=True),
-                               0.5 * (main + other), rtol=1e-5, atol=1e-7)
+                               (2 * main + other) / 3, rtol=1e-5, atol=1e-7)
     assert not np.allclose(main, other)
     # without one, cut_off changes nothing
     plain = TrackerModel(back.forest, back.push_m, part_weight=weight)
