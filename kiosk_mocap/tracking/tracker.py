@@ -2,8 +2,8 @@
 
 Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
-path-only), joined by the cut-off forest where the top of the image cuts the person's torso
-off, whose part probabilities are weighted against the parts' rarity in training
+path-only), joined by the cut-off forest where the top of the image cuts the person's head
+or more off, whose part probabilities are weighted against the parts' rarity in training
 (`TrackerModel.part_probabilities`); the limb parts' probabilities are shared out anew by
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
 turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
@@ -80,7 +80,7 @@ class Tracker:
         """Part probabilities of a subsample of the mask's pixels: (points (N, 3), probs
         (N, classes), grid step). top_cut_m: how wide the first image row crosses the person
         (`features.top_cut_width`, worked out when not given); from the model's `cut_width_m`
-        (a torso, not a head or a raised hand) the cut-off forest joins in."""
+        (as wide as the cut-off forest's training views were cut) that forest joins in."""
         count = int(mask.sum())
         step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
         sub = np.zeros_like(mask)

@@ -227,7 +227,7 @@ def forest_offsets(model: TrackerModel, motions: Sequence[Motion], options: Trai
     """(blend, push) learned from `model`'s forests on `options.offset_frames` frames of
     their own (at most `options.frames`, as many as a tree has): each classified as the
     tracker does (`Tracker.classify`: its subsample of the pixels, the cut-off forest where
-    the top cuts the torso off), its modes found without push or blend
+    the top cuts the person off `cut_width_m` wide), its modes found without push or blend
     (`proposals.propose`), then `learn_offsets`."""
     rng = np.random.default_rng([options.seed, 6])
     frames = training_frames(motions, options, rng)
