@@ -39,6 +39,10 @@ class TrackerModel:
     meta: dict = field(default_factory=dict)
     # trees grown on views the top of the image cuts off (`training.cut_scene_options`)
     cut_forest: Forest | None = None
+    # the median pelvis width (`proposals.pelvis_width`) of the frames `push_m` was learned
+    # on: the torso's push-in is `push_m` for a pelvis this wide and scaled for others
+    # (`Tracker.push_m`; nan: not learned, the same push-in for every body)
+    pelvis_width_m: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.part_weight is None:
@@ -83,6 +87,7 @@ class TrackerModel:
                             bandwidth=self.bandwidth.astype(np.float64),
                             blend=np.asarray(self.blend, np.float64),
                             part_weight=np.asarray(self.part_weight, np.float64),
+                            pelvis_width_m=np.float64(self.pelvis_width_m),
                             meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
         tmp = path.with_name("." + path.name + ".part")
         tmp.write_bytes(buf.getvalue())
@@ -112,6 +117,10 @@ class TrackerModel:
                 else no_blend()
             weight = np.asarray(arrays.pop("part_weight"), np.float64) \
                 if "part_weight" in arrays else None
+            width = float(arrays.pop("pelvis_width_m")) if "pelvis_width_m" in arrays \
+                else float("nan")
+            if not (np.isnan(width) or 0.05 <= width <= 1.0):
+                raise ValueError(f"a pelvis width of {width} m")
             if push.shape != (JOINT_COUNT,) or bandwidth.shape != (JOINT_COUNT,) or \
                     blend.shape != (JOINT_COUNT,):
                 raise ValueError("per-joint arrays of the wrong size")
@@ -127,7 +136,7 @@ class TrackerModel:
                 raise ValueError("part weights of the wrong size or not finite")
         except (KeyError, ValueError, json.JSONDecodeError) as exc:
             raise InputError(f"is not a kiosk-mocap tracker model ({exc})", path) from None
-        return cls(forest, push, bandwidth, blend, weight, meta, cut_forest)
+        return cls(forest, push, bandwidth, blend, weight, meta, cut_forest, width)
 
 
 def as_stored(forest: Forest | None) -> Forest | None:

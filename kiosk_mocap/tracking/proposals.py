@@ -60,6 +60,8 @@ class Proposals:
     # its density as a share of the joint's densest mode: the fit's second choices
     candidates: np.ndarray | None = None      # (20, K, 3)
     candidate_share: np.ndarray | None = None  # (20, K) in 0..1
+    # how wide the pelvis is across the body (m), nan where hardly seen (`pelvis_width`)
+    pelvis_width: float = float("nan")
 
 
 def push_in(modes: np.ndarray, push_m: np.ndarray) -> np.ndarray:
@@ -276,6 +278,35 @@ def side_axis(points: np.ndarray, probs: np.ndarray, hip_center: np.ndarray,
     return side if np.cross(side, up) @ -hip_center >= 0 else -side
 
 
+_LOWER_TORSO_PARTS = _labels("torso_left_lower", "torso_right_lower")
+
+
+def pelvis_width(points: np.ndarray, probs: np.ndarray, side: np.ndarray, centre: np.ndarray,
+                 radius_m: float = 0.5, min_points: int = 10, min_side_share: float = 0.3
+                 ) -> float:
+    """How wide the pelvis is across the body (m): the 10-90 % range along `side` of the
+    pixels the forest is sure are the lower torso's, within `radius_m` of `centre` (its
+    mode). The torso's joints lie as deep behind its visible surface as it is thick, and a
+    body is as thick as it is wide, in proportion: the width scales their push-in to the
+    person (`Tracker.push_m`). Seen from the side, the pelvis shows its depth, not its
+    width, and the side axis (the widest direction) does not tell: nan unless both sides'
+    lower torso hold `min_side_share` of those pixels' probability or more (on the
+    development walks, kept for 77-100 % of the frames within 30 degrees of facing the
+    sensor or 40 of facing away, for under 5 % of those turned 60-100 degrees). nan too
+    when the lower torso is hardly seen."""
+    if not (np.isfinite(side).all() and np.isfinite(centre).all()):
+        return float("nan")
+    sides = probs[:, list(_LOWER_TORSO_PARTS)]
+    lower = (sides.sum(axis=1) > 0.5) & (((points - centre) ** 2).sum(axis=1) < radius_m ** 2)
+    if lower.sum() < min_points:
+        return float("nan")
+    each = sides[lower].sum(axis=0)
+    if each.min() < min_side_share * each.sum():
+        return float("nan")
+    lo, hi = np.quantile(points[lower] @ side, [0.1, 0.9])
+    return float(hi - lo)
+
+
 def _boundary_matrix(classes: int) -> np.ndarray:
     """(classes, 2B): columns 2b and 2b+1 sum the two groups of boundary joint b."""
     m = np.zeros((classes, 2 * len(BOUNDARY)), np.float32)
@@ -336,4 +367,5 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     cand = push_in(seed_modes[:JOINT_COUNT], push_m)
     dens = seed_dens[:JOINT_COUNT]
     share = dens / np.maximum(dens.max(axis=1, keepdims=True), 1e-300)
-    return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share)
+    width = pelvis_width(points, probs, side, modes[JOINT_NAMES.index("HipCenter")])
+    return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share, width)

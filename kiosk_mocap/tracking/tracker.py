@@ -8,7 +8,8 @@ or more off, whose part probabilities are weighted against the parts' rarity in 
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
 turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
 where they lie across the torso; the `SkeletonFit` assembles the skeleton with its tracking
-states; the SDK's joint filter smooths it. 640x480 depth is tracked at 320x240 (every other
+states; the SDK's joint filter smooths it. The proposals' push-in of the torso's joints is
+scaled to the person's pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tracked at 320x240 (every other
 pixel and row), as the Kinect SDK tracked skeletons on 320x240 depth.
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
-from ..skeleton import JOINT_COUNT, TrackingState
+from ..skeleton import JOINT_COUNT, JOINT_NAMES, TrackingState
 from .features import person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
@@ -29,6 +30,14 @@ from .prior import predict, skeleton_prior
 from .proposals import PAIR_RIGHT, PAIRS, propose
 from .segmentation import Segmenter
 from .smoothing import PRESETS, JointFilter, SmoothParameters
+
+
+# The joints whose push-in scales with the person's pelvis width: the torso's, all of them,
+# so that the line of the trunk, which places HipCenter (`fit.SkeletonFit._pelvis_below_spine`),
+# keeps its direction (Spine's alone pushed in further tilts it, and HipCenter, 1.5 times as
+# far below Spine as ShoulderCenter is above, goes 2.5 times as deep)
+SCALED_PUSH = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter",
+                                                       "HipLeft", "HipRight")])
 
 
 @dataclass
@@ -74,6 +83,10 @@ class Tracker:
         self.filter = JointFilter(params) if params is not None else None
         self.max_points = max_points
         self._person = 0
+        self._pelvis_widths: list[float] = []     # this person's, learned as bone lengths
+        self.width_frames = 300
+        self.min_width_frames = 15
+        self.width_quantile = 0.9
 
     def classify(self, depth_mm: np.ndarray, mask: np.ndarray, top_cut_m: float | None = None
                  ) -> tuple[np.ndarray, np.ndarray, int]:
@@ -94,6 +107,26 @@ class Tracker:
                                      top_cut_m >= m.cut_width_m and m.cut_forest is not None)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
+    def push_m(self) -> np.ndarray:
+        """(20,) the joints' push-in for this person: the model's, with the torso's
+        (`SCALED_PUSH`) scaled by the person's pelvis width against the training frames'
+        median (`TrackerModel.pelvis_width_m`). The person's width is the `width_quantile`
+        of their last `width_frames` measured widths (an arm in front of the pelvis or a
+        turn narrows a frame's width, never widens it), once there are `min_width_frames`;
+        until then, or with a model that learned no width, the model's own push-in."""
+        push = self.model.push_m.copy()
+        ref = self.model.pelvis_width_m
+        if np.isfinite(ref) and len(self._pelvis_widths) >= self.min_width_frames:
+            push[SCALED_PUSH] *= float(np.quantile(self._pelvis_widths,
+                                                   self.width_quantile)) / ref
+        return push
+
+    def _note_pelvis_width(self, width: float, top_cut_m: float) -> None:
+        """The person's pelvis width in this frame (`proposals.pelvis_width`), where the top
+        of the view does not cut their head off (as training measured it)."""
+        if top_cut_m < self.fit.config.head_cut_m and np.isfinite(width):
+            self._pelvis_widths = (self._pelvis_widths + [width])[-self.width_frames:]
+
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:
         d = np.asarray(depth_mm)
         expect = (self.input_intrinsics.height, self.input_intrinsics.width)
@@ -108,6 +141,7 @@ class Tracker:
         none = np.zeros(JOINT_COUNT, np.uint8)
         if seg.tracked != self._person:
             self.fit.reset()                      # someone else: new bone lengths
+            self._pelvis_widths = []
             if self.filter is not None:
                 self.filter.reset()
             self._person = seg.tracked
@@ -121,7 +155,9 @@ class Tracker:
         points, probs, step = self.classify(d, mask, top_cut)
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
-        props = propose(points, probs, self.intrinsics.fx, step, m.push_m, m.bandwidth, m.blend)
+        props = propose(points, probs, self.intrinsics.fx, step, self.push_m(), m.bandwidth,
+                        m.blend)
+        self._note_pelvis_width(props.pelvis_width, top_cut)
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,
                                     props.pair_conf, props.pair_left, props.side, PAIRS,
                                     PAIR_RIGHT)

@@ -18,10 +18,12 @@ joint's parts as the tracker finds them (`Tracker.classify`, `proposals.propose`
 the true joint depth, median over frames; so is the share along the line between their two
 parts' modes at which the boundary joints (`proposals.BOUNDARY`) lie. (Learned on the true
 parts instead, they left Spine 2-3 cm high: the forest's boundary between the upper and the
-lower torso is not the true one.) The part weights (`part_weights`: the small parts, hands,
+lower torso is not the true one.) So is the median pelvis width (`proposals.pelvis_width`)
+of those frames' bodies, for which the push-in is right; the tracker scales the torso's to a
+person's own (`Tracker.push_m`). The part weights (`part_weights`: the small parts, hands,
 wrists, feet, are rarer among the training pixels, and the forest's probabilities carry that
 rarity) come from the parts of tree 0's first `offset_frames` frames' pixels.
-`relearn_offsets` learns all three again for a model (no tree grown) after a change to the
+`relearn_offsets` learns them all again for a model (no tree grown) after a change to the
 proposals.
 
 With `cut_trees`, a second, cut-off forest grows the same way on frames of its own kind of
@@ -223,38 +225,46 @@ def _tree_rng(options: TrainOptions, tree: int, cut: bool = False) -> np.random.
 
 
 def forest_offsets(model: TrackerModel, motions: Sequence[Motion], options: TrainOptions
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """(blend, push) learned from `model`'s forests on `options.offset_frames` frames of
-    their own (at most `options.frames`, as many as a tree has): each classified as the
-    tracker does (`Tracker.classify`: its subsample of the pixels, the cut-off forest where
-    the top cuts the person off `cut_width_m` wide), its modes found without push or blend
-    (`proposals.propose`), then `learn_offsets`."""
+                   ) -> tuple[np.ndarray, np.ndarray, float]:
+    """(blend, push, pelvis width) learned from `model`'s forests on `options.offset_frames`
+    frames of their own (at most `options.frames`, as many as a tree has): each classified
+    as the tracker does (`Tracker.classify`: its subsample of the pixels, the cut-off forest
+    where the top cuts the person off `cut_width_m` wide), its modes found without push or
+    blend (`proposals.propose`), then `learn_offsets`; the pelvis width is the median of
+    `proposals.pelvis_width` over the frames whose head the top of the view does not cut
+    off (the tracker measures a person's on those)."""
     rng = np.random.default_rng([options.seed, 6])
     frames = training_frames(motions, options, rng)
     tracker = None
-    truth, modes, ends = [], [], []
+    truth, modes, ends, widths = [], [], [], []
     for _ in range(min(options.frames, options.offset_frames)):
         fr = next(frames)
         if tracker is None or tracker.intrinsics != fr.intrinsics:
             tracker = Tracker(fr.intrinsics, model, smoothing=None)
-        points, probs, step = tracker.classify(fr.depth_mm, fr.mask)
+        top_cut = top_cut_width(fr.mask, fr.depth_mm, tracker.intrinsics.fx)
+        points, probs, step = tracker.classify(fr.depth_mm, fr.mask, top_cut)
         props = propose(points, probs, fr.focal, step, np.zeros(JOINT_COUNT), model.bandwidth)
         m = props.surface.copy()
         m[props.confidence < 0.002] = np.nan
         truth.append(fr.joints)
         modes.append(m)
         ends.append(props.boundary_ends)
-    return learn_offsets(np.array(truth), np.array(modes), np.array(ends))
+        if top_cut < tracker.fit.config.head_cut_m:
+            widths.append(props.pelvis_width)
+    widths = np.array(widths)
+    widths = widths[np.isfinite(widths)]
+    width = float(np.median(widths)) if len(widths) else float("nan")
+    return learn_offsets(np.array(truth), np.array(modes), np.array(ends)) + (width,)
 
 
 def relearn_offsets(model: TrackerModel, motion_paths: Sequence[str | os.PathLike],
-                    options: TrainOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The (blend, push, part weights) `train` learns for `model`'s forests with these
-    motions, options and seed, without growing a tree: the first tree's first frames are
-    rendered again and the same pixels drawn (so the random stream is the same) for the part
-    weights, but no features are computed. For a change to the proposals that leaves the
-    forests as they are; a model whose offsets were relearned this way is the model `train`
-    gives with the same arguments."""
+                    options: TrainOptions) -> TrackerModel:
+    """`model` with the offsets (blend, push, pelvis width) and part weights `train` learns
+    for its forests with these motions, options and seed, without growing a tree: the first
+    tree's first frames are rendered again and the same pixels drawn (so the random stream
+    is the same) for the part weights, but no features are computed. For a change to the
+    proposals that leaves the forests as they are; a model whose offsets were relearned
+    this way is the model `train` gives with the same arguments."""
     motions = load_motions(motion_paths)
     rng = _tree_rng(options, 0)
     frames = training_frames(motions, options, rng)
@@ -263,10 +273,10 @@ def relearn_offsets(model: TrackerModel, motion_paths: Sequence[str | os.PathLik
         fr = next(frames)
         rows, cols = sample_pixels(fr, options.pixels_per_frame, rng)
         counts += np.bincount(fr.part[rows, cols], minlength=PART_COUNT + 1)
-    weighted = TrackerModel(model.forest, np.zeros(JOINT_COUNT), model.bandwidth, no_blend(),
-                            part_weights(counts), model.meta, model.cut_forest)
-    blend, push = forest_offsets(weighted, motions, options)
-    return blend, push, weighted.part_weight
+    out = TrackerModel(model.forest, np.zeros(JOINT_COUNT), model.bandwidth, no_blend(),
+                       part_weights(counts), model.meta, model.cut_forest)
+    out.blend, out.push_m, out.pelvis_width_m = forest_offsets(out, motions, options)
+    return out
 
 
 @dataclass
@@ -414,7 +424,7 @@ def train(motion_paths: Sequence[str | os.PathLike], options: TrainOptions = Tra
     # the offsets are learned on the forests as the model file will hold them
     model = TrackerModel(as_stored(forest), np.zeros(JOINT_COUNT), DEFAULT_BANDWIDTH.copy(),
                          no_blend(), weight, meta, as_stored(cut_forest))
-    model.blend, model.push_m = forest_offsets(model, motions, options)
+    model.blend, model.push_m, model.pelvis_width_m = forest_offsets(model, motions, options)
     if progress:
         progress(f"done in {time.perf_counter() - started:.0f} s: {len(forest.feature)} nodes"
                  + (f" and {len(cut_forest.feature)} cut-off" if cut_forest else ""))

@@ -70,11 +70,18 @@ def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     from kiosk_mocap.tracking.training import TrainOptions, relearn_offsets
     opts = TrainOptions(**{k: tuple(v) if isinstance(v, list) else v
                            for k, v in ma.meta["options"].items()})
-    blend, push, weight = relearn_offsets(ma, [TRAIN], opts)
-    np.testing.assert_array_equal(push, ma.push_m)
-    np.testing.assert_array_equal(blend, ma.blend)
-    np.testing.assert_array_equal(weight, ma.part_weight)
+    again = relearn_offsets(ma, [TRAIN], opts)
+    np.testing.assert_array_equal(again.push_m, ma.push_m)
+    np.testing.assert_array_equal(again.blend, ma.blend)
+    np.testing.assert_array_equal(again.part_weight, ma.part_weight)
+    assert again.pelvis_width_m == ma.pelvis_width_m
+    weight = again.part_weight
     assert weight[0] == 1.0 and not np.allclose(weight, 1.0)   # no pixel is background
+    # the training bodies' pelvis, 1.45-1.95 m tall, girth 0.8-1.35: 2 x 0.165 m across at
+    # 1.7 m and girth 1 (`body.model.build_body`), of which the 10-90 % range of the
+    # pixels the forest is sure of spans a half to three quarters (the shipped model's
+    # forests: 0.18 m); the arms hide some of it
+    assert 0.12 < ma.pelvis_width_m < 0.30
     # the cut-off forest: its own trees on their own frames, added in a later run as well
     e, f = tmp_path / "e.npz", tmp_path / "f.npz"
     cut = ["--trees", "2", "--cut-trees", "1", "--cut-frames", "8"]
@@ -207,3 +214,40 @@ def test_eval_tracker_bad_input(tmp_path, capsys):
     bad.write_text("not a bvh")
     assert main(["eval-tracker", str(bad)]) == 2
     assert main(["eval-tracker", str(WALK), "--score-range", "3,1"]) == 2
+
+
+def test_the_pelvis_push_in_follows_the_persons_width():
+    from kiosk_mocap.body.motion import Motion
+    from kiosk_mocap.body.noise import sense
+    from kiosk_mocap.body.scene import render_people
+    from kiosk_mocap.body.stage import StageOptions, body_shape, build_sequence
+    from kiosk_mocap.tracking.tracker import SCALED_PUSH, Tracker
+    model = TrackerModel.load()
+    motion = Motion.load(WALK)
+    scale = {}
+    for body in (25, 28):        # 1.53 m tall, girth 0.80; 1.88 m, girth 1.29
+        seq = build_sequence(motion, StageOptions(distance=2.5, body=body, seed=3,
+                                                  width=320))
+        tracker = Tracker(seq.camera.intrinsics, model)
+        empty = render_people(seq.background, [])
+        for _ in range(10):
+            tracker.update(sense(empty.depth, empty.cos, seq.camera, seq.model, seq.noise,
+                                 seq.rng).mm)
+        for k in range(40):
+            if k < tracker.min_width_frames:       # not measured yet: the model's own
+                np.testing.assert_array_equal(tracker.push_m(), model.push_m)
+            tracker.update(seq.frame(k).mm)
+        push = tracker.push_m()
+        others = np.setdiff1d(np.arange(20), SCALED_PUSH)
+        np.testing.assert_array_equal(push[others], model.push_m[others])
+        ratio = push[SCALED_PUSH] / model.push_m[SCALED_PUSH]
+        assert np.ptp(ratio) < 1e-12
+        shape = body_shape(body)
+        scale[body] = ratio[0], shape.height * shape.girth
+    # the pelvis's depth goes with height x girth (`body.model.build_body`), 1.97 times as
+    # much for the one body as for the other: the push-in found for them is in that
+    # proportion within a fifth (a narrow pelvis's pixels read a little wide, as the
+    # development walks showed: 1.7 here), and each body's on its side of the model's
+    scale_28, scale_25 = scale[28][0], scale[25][0]
+    assert scale_28 / scale_25 == pytest.approx(scale[28][1] / scale[25][1], rel=0.2)
+    assert 0.6 < scale_25 < 0.95 and 1.1 < scale_28 < 1.6

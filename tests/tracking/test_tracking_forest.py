@@ -142,6 +142,7 @@ def test_model_round_trip_and_bad_files(tmp_path):
     np.testing.assert_allclose(back.forest.predict(dm, rows, cols, 100.0),
                                forest.predict(dm, rows, cols, 100.0), atol=2e-3)
     np.testing.assert_allclose(back.push_m, model.push_m)
+    assert np.isnan(back.pelvis_width_m)         # none learned: the same push for every body
     assert back.meta["note"] == "test"
     np.testing.assert_array_equal(back.part_weight, np.ones(32))     # none given: ones
     # part weights: each probability times its part's weight, rows summing to 1 again
@@ -182,6 +183,15 @@ def test_model_round_trip_and_bad_files(tmp_path):
         arrays = {k: z[k] for k in z.files}
     np.savez(bad, **dict(arrays, leaf_probs=arrays["leaf_probs"][:-1]))
     with pytest.raises(InputError, match="not as many leaf distributions as leaves"):
+        TrackerModel.load(bad)
+    # the pelvis width the push-in was learned for comes back; one no body has is refused
+    model.pelvis_width_m = 0.21
+    model.save(path)
+    assert TrackerModel.load(path).pelvis_width_m == 0.21
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    np.savez(bad, **dict(arrays, pelvis_width_m=np.float64(-1.0)))
+    with pytest.raises(InputError, match="pelvis width"):
         TrackerModel.load(bad)
     with pytest.raises(InputError):
         TrackerModel.load(tmp_path / "missing.npz")

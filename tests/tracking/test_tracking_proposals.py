@@ -5,7 +5,8 @@ import pytest
 
 from kiosk_mocap.body.parts import JOINT_PART_LABELS, PART
 from kiosk_mocap.skeleton import JOINT_INDEX
-from kiosk_mocap.tracking.proposals import PAIRS, mean_shift, pooling_matrix, propose, side_axis
+from kiosk_mocap.tracking.proposals import (PAIRS, mean_shift, pelvis_width, pooling_matrix,
+                                           propose, side_axis)
 
 
 def _blob(rng, centre, n, sigma=0.02):
@@ -160,3 +161,29 @@ def test_side_axis_from_the_torso_shape(yaw):
     s = side_axis(pts, probs, hip, shoulder)
     assert s @ left > 0.98
     assert np.isnan(side_axis(pts[:5], probs[:5], hip, shoulder)).all()
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0, -45.0])
+def test_pelvis_width_across_the_body_at_every_heading(yaw):
+    rng = np.random.default_rng(5)
+    pts, left = _torso(rng, yaw)
+    probs = np.zeros((len(pts), 32), np.float32)
+    probs[:300, PART["torso_left_lower"]] = 0.6     # the forest sure of the lower torso
+    probs[300:, PART["torso_right_lower"]] = 0.6
+    # a blob the forest is sure of as well, but 0.6 m off (a hand on the far side), and
+    # pixels it is unsure of: neither widens the pelvis
+    blob = pts[:40] + left * 0.6
+    unsure = pts[:40] + left * 0.3
+    pts = np.concatenate([pts, blob, unsure])
+    probs = np.concatenate([probs, probs[:40], probs[:40] * 0.5])
+    centre = np.array([0.1, 0.0, 2.5])
+    w = pelvis_width(pts, probs, left, centre)
+    # 36 cm wide, uniformly covered: its 10-90 % range is 0.8 of it, whichever way it turns
+    assert w == pytest.approx(0.8 * 0.36, abs=0.01)
+    assert np.isnan(pelvis_width(pts, probs, np.full(3, np.nan), centre))
+    assert np.isnan(pelvis_width(pts[:5], probs[:5], left, centre))
+    # seen from the side, the forest sees one side of it: its width is not measured
+    one_side = probs.copy()
+    one_side[:260, PART["torso_left_lower"]] = 0.0
+    one_side[:260, PART["torso_right_lower"]] = 0.6
+    assert np.isnan(pelvis_width(pts, one_side, left, centre))
