@@ -8,9 +8,9 @@ or more off, whose part probabilities are weighted against the parts' rarity in 
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
 turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
 where they lie across the torso; the `SkeletonFit` assembles the skeleton with its tracking
-states; the SDK's joint filter smooths it. The proposals' push-in of the torso's joints is
-scaled to the person's pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tracked at 320x240 (every other
-pixel and row), as the Kinect SDK tracked skeletons on 320x240 depth.
+states; the SDK's joint filter smooths it. The torso's push-in is scaled to the person's
+pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tracked at
+320x240 (every other pixel and row), as the Kinect SDK tracked skeletons on 320x240 depth.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from .smoothing import PRESETS, JointFilter, SmoothParameters
 
 
 # The joints whose push-in scales with the person's pelvis width: the torso's, all of them,
-# so that the line of the trunk, which places HipCenter (`fit.SkeletonFit._pelvis_below_spine`),
-# keeps its direction (Spine's alone pushed in further tilts it, and HipCenter, 1.5 times as
-# far below Spine as ShoulderCenter is above, goes 2.5 times as deep)
+# so that the line of the trunk, which places HipCenter (`SkeletonFit._pelvis_below_spine`),
+# keeps its direction (Spine's alone pushed in further tilts it, and HipCenter, 1.5 times
+# as far below Spine as ShoulderCenter is above, goes 2.5 times as deep)
 SCALED_PUSH = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter",
                                                        "HipLeft", "HipRight")])
 
