@@ -44,3 +44,25 @@ def refuse_to_overwrite(path: Path, force: bool) -> None:
     """An existing output is kept unless the user said --force."""
     if path.exists() and not force:
         raise InputError(f"{path} already exists", hint="use --force to overwrite it or -o to choose another name")
+
+
+def add_location_arguments(parser: argparse.ArgumentParser, *, spool: bool = True,
+                           socket: bool = True) -> None:
+    """`--config FILE` and, as the command needs them, `--spool DIR` and `--socket PATH`.
+
+    Resolve them with `config.load_config(args.config)` and
+    `paths.resolve_paths(config, args.spool, args.socket)`: flag > config file > default.
+    """
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="the config file (default $KIOSK_MOCAP_CONFIG, else "
+                             "/etc/kiosk-mocap/config.toml if it exists)")
+    if spool:
+        parser.add_argument("--spool", type=Path, metavar="DIR",
+                            help="the spool root with takes/ and outputs/ (default from the "
+                                 "config, else /var/spool/kiosk-mocap for the system service, "
+                                 "~/.local/share/kiosk-mocap/spool for a user)")
+    if socket:
+        parser.add_argument("--socket", type=Path, metavar="PATH",
+                            help="the capture service's control socket (default from the "
+                                 "config, else /run/kiosk-mocap/control.sock for the system "
+                                 "service, $XDG_RUNTIME_DIR/kiosk-mocap/control.sock for a user)")
