@@ -33,6 +33,7 @@ COMMANDS = {
     "fill": "fill",
     "resample": "resample",
     "report": "report",
+    "install-system": "install_system",
 }
 
 
