@@ -1,0 +1,47 @@
+"""The help screen: every key, and what the live view's colours and marks mean."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Static
+
+KEYS = (
+    ("r", "record with a countdown; while counting down or recording: stop"),
+    ("p", "play the selected take in a loop; again: stop"),
+    ("i", "interpolate between the selected takes: play them joined, and queue the job "
+          "that makes the joined take"),
+    ("c", "convert the selected takes (queues their jobs)"),
+    ("m", "switch between the skeleton and joint spheres"),
+    ("← → ↑ ↓, 4 6 8 2", "orbit the view of a played take"),
+    ("PgUp PgDn, + -", "zoom the view of a played take; 5 resets it"),
+    ("a", "auto capture on/off: a person who holds still is recorded"),
+    ("d", "delete the selected takes (asks first)"),
+    ("space", "mark a take in the list (several marked: p, i, c and d use them all)"),
+    ("? F1", "this help; Esc closes it"),
+    ("q", "quit (not in kiosk mode)"),
+)
+LEGEND = (
+    "Silhouette: blue the tracked person, grey while the tracker has lost them, purple just "
+    "after it switched to another person (without colour: solid, light shade, dark shade).",
+    "Joints: ● Tracked  ○ Inferred  × NotTracked (O o x on a Linux console).",
+    "Spheres: the root (HipCenter) red, the end joints (head, hands, feet) orange, the rest yellow.",
+)
+
+
+def help_text() -> str:
+    width = max(len(key) for key, _ in KEYS)
+    lines = ["[b]Keys[/b]", ""]
+    lines += [f"  [b]{key.ljust(width)}[/b]  {what}" for key, what in KEYS]
+    lines += ["", "[b]What you see[/b]", ""] + [f"  {line}" for line in LEGEND]
+    return "\n".join(lines)
+
+
+class HelpScreen(ModalScreen[None]):
+    BINDINGS = [Binding("escape,q,question_mark,f1", "dismiss", "Close")]
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll(id="help"):
+            yield Static(help_text(), id="help-text")

@@ -1,0 +1,58 @@
+"""Each joint's tracking state, grouped by limb, and the Tracked/Inferred/NotTracked counts."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.widgets import Static
+
+from ...skeleton import JOINT_INDEX, TrackingState
+from ..cells import UNICODE, Glyphs
+from ..model import LiveState
+
+# Root to end, as the joints chain.
+LIMBS = (
+    ("trunk", ("HipCenter", "Spine", "ShoulderCenter", "Head")),
+    ("arm L", ("ShoulderLeft", "ElbowLeft", "WristLeft", "HandLeft")),
+    ("arm R", ("ShoulderRight", "ElbowRight", "WristRight", "HandRight")),
+    ("leg L", ("HipLeft", "KneeLeft", "AnkleLeft", "FootLeft")),
+    ("leg R", ("HipRight", "KneeRight", "AnkleRight", "FootRight")),
+)
+STATE_STYLE = {TrackingState.TRACKED: "bold green", TrackingState.INFERRED: "yellow",
+               TrackingState.NOT_TRACKED: "red"}
+
+
+def joints_text(state: LiveState | None, glyphs: Glyphs = UNICODE) -> Text:
+    marks = {TrackingState.TRACKED: glyphs.tracked, TrackingState.INFERRED: glyphs.inferred,
+             TrackingState.NOT_TRACKED: glyphs.not_tracked}
+    text = Text()
+    states = None if state is None else state.joint_states
+    for name, joints in LIMBS:
+        text.append(f"{name}  ", "dim")
+        for joint in joints:
+            if states is None:
+                text.append("· ", "dim")
+            else:
+                s = TrackingState(int(states[JOINT_INDEX[joint]]))
+                text.append(marks[s] + " ", STATE_STYLE[s])
+        text.append("\n")
+    counts = {} if state is None else state.counts
+    text.append(f"{glyphs.tracked} tracked {counts.get('tracked', 0)}  ", "green")
+    text.append(f"{glyphs.inferred} inferred {counts.get('inferred', 0)}\n", "yellow")
+    text.append(f"{glyphs.not_tracked} not tracked {counts.get('not_tracked', 0)}", "red")
+    return text
+
+
+class JointStates(Static):
+    """Redrawn only when a joint's state or a count changes."""
+
+    DEFAULT_CSS = "JointStates { height: auto; }"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._said: str | None = None
+
+    def show_state(self, state: LiveState | None, glyphs: Glyphs = UNICODE) -> None:
+        text = joints_text(state, glyphs)
+        if text.markup != self._said:
+            self._said = text.markup
+            self.update(text)
