@@ -34,6 +34,8 @@ COMMANDS = {
     "resample": "resample",
     "report": "report",
     "install-system": "install_system",
+    "serve": "serve",
+    "ctl": "ctl",
 }
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -50,6 +51,7 @@ class AssembledFrame:
     missing: list[tuple[int, int]]        # byte ranges that never arrived
     timestamp: int                        # of the last packet received, as libfreenect
     lost_packets: int
+    arrived_s: float = 0.0                # host monotonic clock when its last packet came
 
 
 class Reassembler:
@@ -193,6 +195,7 @@ class DepthFrame:
     time_s: float                # seconds since the stream's first frame (device clock)
     index: int                   # frames delivered so far on this stream, from 0
     lost_packets: int
+    arrived_s: float = 0.0       # host monotonic clock (time.monotonic) when it was complete
 
     @property
     def complete(self) -> bool:
@@ -235,7 +238,9 @@ class DepthStream:
         out: list[AssembledFrame] = []
         with self._lock:
             self.reassembler.feed(packets, out)
+        now = time.monotonic()
         for frame in out:
+            frame.arrived_s = now
             self._put(frame)
 
     def on_error(self, error: UsbError) -> None:
@@ -308,7 +313,7 @@ class DepthStream:
         self.counters.frames += 1
         return DepthFrame(mm=mm, raw=raw, valid_rows=valid, timestamp=f.timestamp,
                           time_s=ticks / P.TIMESTAMP_HZ, index=index,
-                          lost_packets=f.lost_packets)
+                          lost_packets=f.lost_packets, arrived_s=f.arrived_s)
 
     def __iter__(self):
         while True:

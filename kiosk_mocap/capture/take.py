@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .sensor.kinect import Kinect
-from .sensor.motor import MotorUnavailable
-from .sensor.transport import UsbError
-from .skeleton import JOINT_COUNT, Take, TrackingState
-from .tracking.tracker import Tracker
+from ..sensor.kinect import Kinect
+from ..sensor.motor import MotorUnavailable
+from ..sensor.transport import UsbError
+from ..skeleton import JOINT_COUNT, Take, TrackingState
+from ..tracking.tracker import Tracker
 
 FRAME_TIMEOUT_S = 2.0
 

@@ -1,0 +1,75 @@
+"""Prerendered scenes for the capture service's tests and benchmark: fakenect recordings the
+virtual Kinect replays (`--sensor replay:DIR`), so that rendering does not compete with the
+service for the CPU, with the motion they were rendered from beside them (truth.xml).
+
+- `walk_render(dir)`: a real CMU walk (validation subject 08), the `kiosk-mocap render` way;
+- `visit_render(dir)`: a kiosk visit: an empty room, a person (a real Kinect pose from MSRC-12)
+  comes in from the side, stands still in the middle, and goes out the other side.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from kiosk_mocap.body.motion import FRAME_RATE, Motion, truth_take
+from kiosk_mocap.body.stage import StageOptions, build_sequence
+from kiosk_mocap.formats.fakenect import FakenectWriter
+from kiosk_mocap.formats.kinect_xml import write_take
+from kiosk_mocap.formats.msrc12 import read_msrc12
+from kiosk_mocap.sensor.protocol import TIMESTAMP_HZ
+from kiosk_mocap.skeleton import JOINT_COUNT, JOINT_INDEX, Take, TrackingState
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+WALK = DATA / "cmu" / "cmu_08_02.bvh"
+POSE = DATA / "msrc12" / "P1_1_3A_p06.csv"
+SIDE_M = 2.6           # off the view's side at 2.5 m (the view is about +-1.4 m wide there)
+
+
+def _write(seq, folder: Path, frames: int) -> None:
+    """The frames of a staged sequence as a fakenect recording, and its truth.xml."""
+    truth = np.zeros((frames, JOINT_COUNT, 3))
+    times = np.arange(frames) / FRAME_RATE
+    with FakenectWriter(folder, seq.calibration) as writer:
+        for k in range(frames):
+            f = seq.frame(k)
+            writer.write_depth(f.raw, (k * TIMESTAMP_HZ // 30) & 0xFFFFFFFF, walltime=times[k])
+            truth[k] = f.joints[0]
+    write_take(truth_take(times, truth, {"source": "capture test scene"}), folder / "truth.xml")
+
+
+def walk_render(folder: Path, frames: int = 150) -> Path:
+    motion = Motion.load(WALK)
+    seq = build_sequence(motion, StageOptions(distance=2.8, yaw_deg=90.0, width=640))
+    _write(seq, folder, min(frames, seq.frame_count))
+    return folder
+
+
+def standing_pose() -> np.ndarray:
+    """(20, 3) a real person standing, camera space: the first fully Tracked frame of an
+    MSRC-12 take."""
+    take = read_msrc12(POSE)
+    whole = np.flatnonzero((take.states == TrackingState.TRACKED).all(axis=1))
+    return take.positions[whole[0]]
+
+
+def visit_motion(empty_s: float = 1.5, walk_s: float = 1.5, stand_s: float = 4.0) -> Take:
+    """Off to one side (the room looks empty), in, standing still, out to the other side."""
+    pose = standing_pose()
+    pose = pose - np.array([pose[JOINT_INDEX["HipCenter"], 0], 0.0, 0.0])
+    phases = [(empty_s, -SIDE_M, -SIDE_M), (walk_s, -SIDE_M, 0.0), (stand_s, 0.0, 0.0),
+              (walk_s, 0.0, SIDE_M), (empty_s, SIDE_M, SIDE_M)]
+    xs = np.concatenate([np.linspace(a, b, int(round(s * FRAME_RATE)), endpoint=False)
+                         for s, a, b in phases])
+    positions = pose[None] + np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)[:, None]
+    n = len(xs)
+    return Take(np.arange(n) / FRAME_RATE, positions,
+                np.full((n, JOINT_COUNT), TrackingState.TRACKED, np.uint8), {})
+
+
+def visit_render(folder: Path, **phases) -> Path:
+    motion = Motion.from_take(visit_motion(**phases), "visit")
+    seq = build_sequence(motion, StageOptions(distance=2.5, width=640, wall=4.5))
+    _write(seq, folder, seq.frame_count)
+    return folder
