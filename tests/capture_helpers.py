@@ -28,8 +28,8 @@ def scene(name: str = "visit") -> Path:
             root = Path(tempfile.mkdtemp(prefix="kiosk-mocap-scenes-"))
             atexit.register(shutil.rmtree, root, ignore_errors=True)
             _SCENE_ROOT.append(root)
-        _SCENES[name] = visit_render(_SCENE_ROOT[0] / name, empty_s=0.8, walk_s=1.0,
-                                     stand_s=3.0)
+        _SCENES[name] = visit_render(_SCENE_ROOT[0] / name, empty_s=0.6, walk_s=1.0,
+                                     stand_s=5.0)
     return _SCENES[name]
 
 
@@ -107,6 +107,26 @@ def wait_for(subscription, predicate, timeout_s: float = 60.0, what: str = "an e
         if event is not None and predicate(event):
             return event
     raise AssertionError(f"no {what} within {timeout_s:g} s")
+
+
+_PRIMED = ("import sys\nfrom kiosk_mocap.cli import build_parser, main\nbuild_parser()\n"
+           "print('ready', flush=True)\nsys.stdin.readline()\nsys.exit(main(sys.argv[1:]))\n")
+
+
+class PrimedCtl:
+    """`kiosk-mocap ctl ...` in a process that has done its imports and waits for `go()`: on a
+    loaded machine a fresh process can take seconds to start, longer than a person stands."""
+
+    def __init__(self, socket: Path, *args: str):
+        self.proc = subprocess.Popen([sys.executable, "-c", _PRIMED, "ctl", "--socket",
+                                      str(socket), *args], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == "ready"
+
+    def go(self, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
+        out, err = self.proc.communicate("go\n", timeout=timeout_s)
+        return subprocess.CompletedProcess(self.proc.args, self.proc.returncode,
+                                           out.removeprefix("ready\n"), err)
 
 
 def ctl(socket: Path, *args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess:

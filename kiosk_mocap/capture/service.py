@@ -556,6 +556,8 @@ class CaptureService:
         if self.state in ("countdown", "recording", "stopping"):
             raise P.ProtocolError(P.BUSY, f"cannot record: already {self.state}")
         self._check_space(time.monotonic(), force=True)
+        if self.state == "error":
+            raise P.ProtocolError(P.LOW_DISK_SPACE, f"cannot record: {self.message}")
         if not self._space_ok():
             raise P.ProtocolError(P.LOW_DISK_SPACE, (
                 f"cannot record: {self._free_bytes >> 20} MB free on the spool's disk, below "
