@@ -141,9 +141,12 @@ def test_unplugged_mid_take_the_take_is_kept_and_capture_resumes(tmp_path):
             recording = start_recording(client, events)
             unplugged = time.monotonic()
             choice.virtual.unplug()
-            lost = wait_for(events, lambda e: e["event"] == "state"
-                            and e["state"] == "sensor-lost", what="sensor-lost")
-            take = wait_for(events, lambda e: e["event"] == "take", what="the take")
+            seen = []
+            wait_for(events, lambda e: seen.append(e) or (
+                {"take", "sensor-lost"} <= {x["event"] if x["event"] == "take" else x["state"]
+                                            for x in seen}), what="the take and sensor-lost")
+            take = next(e for e in seen if e["event"] == "take")
+            lost = next(e for e in seen if e["event"] == "state" and e["state"] == "sensor-lost")
             assert lost["t"] - unplugged < 1.0
             assert take["id"] == recording["take"]["id"] and take["status"] == "finished"
             assert "sensor was lost" in take["reason"]

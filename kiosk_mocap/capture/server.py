@@ -177,7 +177,7 @@ class ControlServer:
         self.sock = sock
         self.access = access
         self.path = path
-        self._inode = os.fstat(sock.fileno()).st_ino
+        self._inode = os.stat(path).st_ino     # the file we bound, to remove only that one
         self.loop: asyncio.AbstractEventLoop | None = None
         self._connections: set[_Connection] = set()
         self._thread: threading.Thread | None = None
