@@ -12,7 +12,8 @@ import logging
 
 from ..errors import InputError
 from ..formats import sidecar as _sidecar
-from ..formats.kinect_xml import repair_take
+from ..formats.kinect_xml import read_take, repair_take
+from ..skeleton import TrackingState
 from .spool import Spool, TakeFiles
 
 log = logging.getLogger("kiosk_mocap.capture")
@@ -46,8 +47,11 @@ def recover_takes(spool: Spool) -> list[dict]:
             log.error("take %s could not be repaired and was left as it is: %s", take.id, exc)
             continue
         record = _sidecar.read_sidecar(take.xml)
+        states = read_take(take.xml).states
         record["meta"].setdefault("capture", {"id": take.id})
-        record["meta"]["capture"].update(recovered=True, end=RECOVERED_END)
+        record["meta"]["capture"].update(
+            recovered=True, end=RECOVERED_END,
+            tracked_share=round(float((states == TrackingState.TRACKED).mean()), 4))
         _sidecar.write_sidecar(take.xml, record)
         events.append(_event(take, rel, "recovered", report.frames_kept,
                              record["duration_s"],

@@ -35,10 +35,9 @@ from ..sensor.motor import MotorUnavailable
 from ..sensor.select import SensorChoice
 from ..sensor.stream import StreamEnded
 from ..sensor.transport import DeviceGone, UsbError
-from ..skeleton import TrackingState
 from . import protocol as P
 from .auto import AreaLimits, AutoTrigger
-from .live import downsample_mask, encode_silhouette, project_joints
+from .events import describe_person, state_event
 from .notify import Watchdog, sd_notify
 from .recording import DiskFull, Recording
 from .recovery import recover_takes
@@ -54,7 +53,8 @@ REOPEN_EVERY_S = 0.25
 MAX_COUNTDOWN_S = 60.0
 PERSON_FLAG_S = 1.0           # how long "lost"/"switched" stay up for viewers to see
 LATENCIES = 4096
-HALF_FRAME_S = 0.5 / 30              # frames of timing kept for status (the benchmark reads them)
+HALF_FRAME_S = 0.5 / 30
+MIN_POINTS = 300              # the fewest pixels a tracker budget may leave the forest              # frames of timing kept for status (the benchmark reads them)
 
 TakeHook = Callable[[Path], None]
 
@@ -260,6 +260,8 @@ class CaptureService:
             return False
         self.tracker = Tracker(self.kinect.intrinsics, self._model,
                                smoothing=self.settings.smoothing)
+        self._full_points = self.tracker.max_points
+        self._track_ema = None
         self._trigger.reset()
         self._person = 0
         return True
@@ -292,6 +294,8 @@ class CaptureService:
                     self._lost(exc.message)
                     return
                 self._on_frame(frame)
+            if self.recording is not None:
+                self._finish("the service was stopped")
         self._close_sensor()
 
     def _lost(self, why: str) -> None:
@@ -307,6 +311,7 @@ class CaptureService:
         while not self._stopping.is_set() and time.monotonic() < deadline:
             self._apply_commands(timeout=min(0.05, seconds))
         self._publish(None, time.monotonic())
+        self.watchdog.ping()            # waiting for the sensor on purpose, not hung
 
     def _on_frame(self, frame) -> None:
         arrived = frame.arrived_s or time.monotonic()
@@ -314,6 +319,7 @@ class CaptureService:
         tracked = self.tracker.update(frame.mm)
         now = time.monotonic()
         self.track_times.append(now - t0)
+        self._keep_to_budget(now - t0)
         self.frames += 1
         if self._last_arrival is not None:
             gap = max(arrived - self._last_arrival, 1e-3)
@@ -330,6 +336,21 @@ class CaptureService:
         self.watchdog.ping()
         if not self._ready_sent:
             self._ready_sent = sd_notify("READY=1")
+
+    def _keep_to_budget(self, seconds: float) -> None:
+        """With a tracker budget, classify fewer pixels while the tracker runs over it (a
+        slower machine keeps its frame rate at some cost in accuracy), more again when it is
+        well under, up to the tracker's own number."""
+        budget = self.settings.tracker_budget_ms / 1000
+        if budget <= 0:
+            return
+        self._track_ema = seconds if self._track_ema is None else \
+            0.9 * self._track_ema + 0.1 * seconds
+        points = self.tracker.max_points
+        if self._track_ema > budget and points > MIN_POINTS:
+            self.tracker.max_points = max(MIN_POINTS, int(points * 0.95))
+        elif self._track_ema < 0.7 * budget and points < self._full_points:
+            self.tracker.max_points = min(self._full_points, int(points * 1.05) + 1)
 
     def _follow_person(self, person: int, now: float) -> None:
         if person != self._person:
@@ -530,8 +551,6 @@ class CaptureService:
                 return
             timeout = 0.0
             if cmd == "_finished":
-                self._finishing = None if self._finishing is not None and \
-                    not self._finishing.is_alive() else self._finishing
                 if self.state == "stopping":
                     self._set_state("ready" if self._person else "waiting",
                                     f"{args['id']} {args['status']}")
@@ -612,51 +631,21 @@ class CaptureService:
     def _publish(self, tracked, now: float) -> None:
         self.seq += 1
         rec = self.recording
-        take = None
-        if rec is not None:
-            take = {"id": rec.files.id, "elapsed_s": round(rec.duration_s, 2),
-                    "frames": rec.frames}
+        take = None if rec is None else {"id": rec.files.id, "elapsed_s": round(rec.duration_s, 2),
+                                         "frames": rec.frames}
         drops = self._dropped_before + (self._stream_drops() if self._stream is not None else 0)
-        event = {
-            "v": P.VERSION, "event": "state", "seq": self.seq, "t": round(now, 3),
-            "state": self.state, "message": self.message,
-            "countdown_s": round(max(0.0, self._countdown_until - now), 2)
-            if self._countdown_until is not None else None,
-            "take": take, "fps": round(self.fps, 1), "dropped_frames": drops,
-            "auto": self.auto, "free_bytes": self._free_bytes,
-            "person": None, "joints": None, "joints_px": None, "states": None,
-            "counts": {"tracked": 0, "inferred": 0, "not_tracked": 20}, "silhouette": None,
-        }
+        countdown = None if self._countdown_until is None else \
+            max(0.0, self._countdown_until - now)
+        event = state_event(self.seq, now, self.state, self.message, countdown, take, self.fps,
+                            drops, self.auto, self._free_bytes)
+        viewers = self.server is not None and self.server.viewers > 0
         if tracked is not None:
-            self._describe_person(event, tracked, now)
+            flags = {k: now - t < PERSON_FLAG_S for k, t in self._person_flags.items()}
+            # the picture only when someone is there to draw it
+            describe_person(event, tracked, flags, self.tracker.intrinsics, picture=viewers)
         self._latest = event
-        if self.server is not None and self.server.viewers:
+        if viewers:
             self.server.publish_state(event)
-
-    def _describe_person(self, event: dict, tracked, now: float) -> None:
-        states = tracked.states
-        event["counts"] = {"tracked": int((states == TrackingState.TRACKED).sum()),
-                           "inferred": int((states == TrackingState.INFERRED).sum()),
-                           "not_tracked": int((states == TrackingState.NOT_TRACKED).sum())}
-        flags = {k: now - t < PERSON_FLAG_S for k, t in self._person_flags.items()}
-        if tracked.tracked or flags["lost"]:
-            event["person"] = {"lost": tracked.tracked == 0, "switched": flags["switched"],
-                               "id": tracked.tracked}
-        if not (self.server is not None and self.server.viewers):
-            return                               # nobody to draw it for
-        if tracked.tracked:
-            event["silhouette"] = encode_silhouette(downsample_mask(
-                tracked.players == tracked.tracked))
-            event["joints"] = _rounded(tracked.smoothed, 3)
-            event["joints_px"] = _rounded(project_joints(tracked.smoothed,
-                                                         self.tracker.intrinsics), 1)
-            event["states"] = states.tolist()
-
-
-def _rounded(values: np.ndarray, digits: int) -> list:
-    """Nested lists with nan as None (JSON has no NaN)."""
-    out = np.round(values, digits).tolist()
-    return [[None if v != v else v for v in row] for row in out]
 
 
 def _jobs_for_takes(config, spool: Path) -> dict:
