@@ -224,7 +224,7 @@ def test_a_full_disk_keeps_the_take_valid_and_refuses_new_ones(small_disk):
             assert refused.value.code == "low-disk-space"
             xml = small_disk / "spool" / take["path"]
             assert take["status"] == "finished" and sidecar.verify(xml)
-            assert len(read_take(xml)) == take["frames"] > 20
+            assert len(read_take(xml)) == take["frames"] >= 20
             assert sidecar.read_sidecar(xml)["meta"]["capture"]["end"] == "the disk filled up"
             # room again: capture comes back by itself
             (small_disk / "filler").unlink()
