@@ -372,7 +372,7 @@ class CaptureService:
                    f"the maximum take length ({self.settings.max_take_s:g} s) was reached")
         t = rec.time_of(frame.time_s)
         if t > limit + HALF_FRAME_S:          # frames were dropped across the end
-            self._finish(reached)
+            self._finish(reached, full_length=True)
             return
         try:
             rec.append(frame.time_s, tracked.smoothed, tracked.states)
@@ -380,7 +380,7 @@ class CaptureService:
             self._finish_disk_full()
             return
         if t >= limit - HALF_FRAME_S:
-            self._finish(reached)
+            self._finish(reached, full_length=True)
         elif self._take_auto and self._trigger.left(now):
             self._finish("the person left")
 
@@ -462,13 +462,14 @@ class CaptureService:
         self._take_drops0 = self._dropped_before + self._stream_drops()
         self._set_state("recording", f"recording {files.id}")
 
-    def _finish(self, reason: str, discard: bool = False) -> None:
-        """Hand the take to the finish thread; the state is `stopping` until it is done."""
+    def _finish(self, reason: str, discard: bool = False, full_length: bool = False) -> None:
+        """Hand the take to the finish thread; the state is `stopping` until it is done.
+        full_length: it ran as long as it was meant to (never "too short", even when dropped
+        frames at its end make it a little shorter)."""
         rec, self.recording = self.recording, None
         rec.meta["dropped_frames"] = self._dropped_before + self._stream_drops() \
             - self._take_drops0 if self._stream is not None else 0
-        too_short = rec.duration_s < self.settings.min_take_s and not (
-            self._duration_s is not None and self._duration_s < self.settings.min_take_s)
+        too_short = rec.duration_s < self.settings.min_take_s and not full_length
         if too_short and not discard:
             discard = True
             reason = (f"{reason}; shorter than the minimum take ({rec.duration_s:.1f} s of "
