@@ -4,8 +4,8 @@
     python bench/capture.py --soak MINUTES [--scene DIR]
 
 The service (`kiosk-mocap serve`, a process of its own) replays a prerendered recording
-(`--sensor replay:DIR`, so rendering does not compete with it): a real CMU walk (validation
-subject 08) across the view, looped, made once here or given with --scene. Two viewers stay
+(`--sensor replay:DIR`, so rendering does not compete with it): real CMU motion (subject 01
+on a playground, 10 s forward and back again, looped), made once here or given with --scene. Two viewers stay
 subscribed (15 and 30 Hz, decoding every silhouette) while it records one take for
 `--seconds`. Printed: per-frame latency from the frame's arrival (its last USB packet) to the
 take write, median and p99 (the service's own measurement over the last 4096 frames), the
@@ -44,7 +44,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import numpy as np  # noqa: E402
 
-from capture_scenes import visit_render, walk_render  # noqa: E402
+from capture_scenes import playground_render, visit_render  # noqa: E402
 from kiosk_mocap.capture.client import CaptureClient, ServiceUnavailable, decode_silhouette  # noqa: E402
 from kiosk_mocap.formats import sidecar  # noqa: E402
 from kiosk_mocap.formats.fakenect import FakenectReader  # noqa: E402
@@ -268,12 +268,12 @@ def main() -> None:
         if scene is None:
             print("rendering the scene ...", flush=True)
             scene = (visit_render(work / "visit") if args.soak else
-                     walk_render(work / "walk", frames=300))
+                     playground_render(work / "playground"))
         (soak if args.soak else steady)(args, scene, work)
     finally:
         if args.keep is not None:
             shutil.copytree(work, args.keep, dirs_exist_ok=True,
-                            ignore=shutil.ignore_patterns("walk", "visit"))
+                            ignore=shutil.ignore_patterns("playground", "visit"))
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -2,7 +2,7 @@
 virtual Kinect replays (`--sensor replay:DIR`), so that rendering does not compete with the
 service for the CPU, with the motion they were rendered from beside them (truth.xml).
 
-- `walk_render(dir)`: a real CMU walk (validation subject 08), the `kiosk-mocap render` way;
+- `playground_render(dir)`: real CMU motion in one place, forward and back, for long runs;
 - `visit_render(dir)`: a kiosk visit: an empty room, a person (a real Kinect pose from MSRC-12)
   comes in from the side, stands still in the middle, and goes out the other side.
 """
@@ -22,27 +22,31 @@ from kiosk_mocap.sensor.protocol import TIMESTAMP_HZ
 from kiosk_mocap.skeleton import JOINT_COUNT, JOINT_INDEX, Take, TrackingState
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
-WALK = DATA / "cmu" / "cmu_08_02.bvh"
+PLAYGROUND = DATA / "cmu" / "cmu_01_10.bvh"
 POSE = DATA / "msrc12" / "P1_1_3A_p06.csv"
 SIDE_M = 2.6           # off the view's side at 2.5 m (the view is about +-1.4 m wide there)
 
 
-def _write(seq, folder: Path, frames: int) -> None:
-    """The frames of a staged sequence as a fakenect recording, and its truth.xml."""
-    truth = np.zeros((frames, JOINT_COUNT, 3))
-    times = np.arange(frames) / FRAME_RATE
+def _write(seq, folder: Path, frames: int, there_and_back: bool = False) -> None:
+    """The frames of a staged sequence as a fakenect recording, and its truth.xml; with
+    there_and_back, followed by the same frames backwards (so that looped it never jumps)."""
+    shown = [(f.raw, f.joints[0]) for f in map(seq.frame, range(frames))]
+    if there_and_back:
+        shown += shown[-2:0:-1]
+    times = np.arange(len(shown)) / FRAME_RATE
     with FakenectWriter(folder, seq.calibration) as writer:
-        for k in range(frames):
-            f = seq.frame(k)
-            writer.write_depth(f.raw, (k * TIMESTAMP_HZ // 30) & 0xFFFFFFFF, walltime=times[k])
-            truth[k] = f.joints[0]
+        for k, (raw, _) in enumerate(shown):
+            writer.write_depth(raw, (k * TIMESTAMP_HZ // 30) & 0xFFFFFFFF, walltime=times[k])
+    truth = np.stack([joints for _, joints in shown])
     write_take(truth_take(times, truth, {"source": "capture test scene"}), folder / "truth.xml")
 
 
-def walk_render(folder: Path, frames: int = 150) -> Path:
-    motion = Motion.load(WALK)
-    seq = build_sequence(motion, StageOptions(distance=2.8, yaw_deg=90.0, width=640))
-    _write(seq, folder, min(frames, seq.frame_count))
+def playground_render(folder: Path, frames: int = 200) -> Path:
+    """A real CMU playground motion (subject 01, clip 10: climbing, swinging) played forward and
+    back again, so that looped it never jumps and the same person stays in view."""
+    seq = build_sequence(Motion.load(PLAYGROUND), StageOptions(distance=3.0, width=640))
+    n = min(frames, seq.frame_count)
+    _write(seq, folder, n, there_and_back=True)
     return folder
 
 

@@ -26,6 +26,14 @@ def state_event(seq: int, now: float, state: str, message: str, countdown_s: flo
     }
 
 
+def take_event(spool, rec, status: str, reason: str) -> dict:
+    """A take finished, discarded or failed (`rec`, a `recording.Recording`, in `spool`)."""
+    return {"v": P.VERSION, "event": "take", "id": rec.files.id,
+            "path": spool.relative(rec.files.xml), "status": status,
+            "reason": reason, "frames": rec.frames,
+            "duration_s": round(rec.duration_s, 3)}
+
+
 def describe_person(event: dict, tracked, flags: dict, intrinsics: DepthIntrinsics,
                     picture: bool = True) -> None:
     """Add the tracked frame to `event`: counts and the person always; with `picture`, the

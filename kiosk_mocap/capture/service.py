@@ -29,7 +29,6 @@ from typing import Callable
 import numpy as np
 
 from .. import __version__
-from ..errors import KioskError
 from ..sensor.kinect import Kinect, NoKinect
 from ..sensor.motor import MotorUnavailable
 from ..sensor.select import SensorChoice
@@ -37,13 +36,15 @@ from ..sensor.stream import StreamEnded
 from ..sensor.transport import DeviceGone, UsbError
 from . import protocol as P
 from .auto import AreaLimits, AutoTrigger
-from .events import describe_person, state_event
+from .budget import TrackerBudget
+from .catalogue import delete_take, list_takes
+from .events import describe_person, state_event, take_event
 from .notify import Watchdog, sd_notify
 from .recording import DiskFull, Recording
 from .recovery import recover_takes
 from .server import Access, ControlServer, bind_control_socket
 from .settings import CaptureSettings
-from .spool import Spool, describe_take, parse_take_id
+from .spool import Spool
 from .take import sensor_meta
 
 log = logging.getLogger("kiosk_mocap.capture")
@@ -202,32 +203,12 @@ class CaptureService:
         return self._latest
 
     def list_takes(self) -> dict:
-        rows = [describe_take(self.spool, t) for t in self.spool.all_takes()]
         current = self.recording.files.id if self.recording is not None else None
-        for row in rows:
-            if row["id"] == current:
-                row["status"] = "recording"
-        jobs = _jobs_for_takes(self.config, self.spool.root)
-        for row in rows:
-            row["jobs"] = jobs.get(row["id"], {})
-        return {"takes": rows}
+        return {"takes": list_takes(self.spool, current, self.config)}
 
     def delete_take(self, take_id: str) -> dict:
-        try:
-            parse_take_id(take_id)
-        except KioskError as exc:
-            raise P.ProtocolError(P.BAD_ARGS, exc.message) from None
-        rec = self.recording
-        if rec is not None and rec.files.id == take_id:
-            raise P.ProtocolError(P.TAKE_IN_USE, f"{take_id} is being recorded; stop or "
-                                                 "cancel it first")
-        take = self.spool.find(take_id)
-        if take is None:
-            raise P.ProtocolError(P.NO_SUCH_TAKE, f"there is no take {take_id} in "
-                                                  f"{self.spool.takes}")
-        self.spool.delete(take)
-        log.info("take %s deleted (%s)", take_id, self.spool.relative(take.xml))
-        return {"id": take_id, "path": self.spool.relative(take.xml)}
+        current = self.recording.files.id if self.recording is not None else None
+        return delete_take(self.spool, take_id, current)
 
     # -- the capture thread ---------------------------------------------------------------
     def _run(self) -> None:
@@ -255,13 +236,11 @@ class CaptureService:
         try:
             self.kinect = self.sensor.open()
         except (NoKinect, DeviceGone, UsbError) as exc:
-            if self.state != "sensor-lost":
-                self._set_state("sensor-lost", f"no sensor: {exc.message}; waiting for it")
+            self._set_state("sensor-lost", f"no sensor: {exc.message}; waiting for it")
             return False
         self.tracker = Tracker(self.kinect.intrinsics, self._model,
                                smoothing=self.settings.smoothing)
-        self._full_points = self.tracker.max_points
-        self._track_ema = None
+        self._budget = TrackerBudget(self.settings.tracker_budget_ms, self.tracker.max_points)
         self._trigger.reset()
         self._person = 0
         return True
@@ -319,7 +298,7 @@ class CaptureService:
         tracked = self.tracker.update(frame.mm)
         now = time.monotonic()
         self.track_times.append(now - t0)
-        self._keep_to_budget(now - t0)
+        self._budget.after(now - t0, self.tracker)
         self.frames += 1
         if self._last_arrival is not None:
             gap = max(arrived - self._last_arrival, 1e-3)
@@ -336,21 +315,6 @@ class CaptureService:
         self.watchdog.ping()
         if not self._ready_sent:
             self._ready_sent = sd_notify("READY=1")
-
-    def _keep_to_budget(self, seconds: float) -> None:
-        """With a tracker budget, classify fewer pixels while the tracker runs over it (a
-        slower machine keeps its frame rate at some cost in accuracy), more again when it is
-        well under, up to the tracker's own number."""
-        budget = self.settings.tracker_budget_ms / 1000
-        if budget <= 0:
-            return
-        self._track_ema = seconds if self._track_ema is None else \
-            0.9 * self._track_ema + 0.1 * seconds
-        points = self.tracker.max_points
-        if self._track_ema > budget and points > MIN_POINTS:
-            self.tracker.max_points = max(MIN_POINTS, int(points * 0.95))
-        elif self._track_ema < 0.7 * budget and points < self._full_points:
-            self.tracker.max_points = min(self._full_points, int(points * 1.05) + 1)
 
     def _follow_person(self, person: int, now: float) -> None:
         if person != self._person:
@@ -490,11 +454,11 @@ class CaptureService:
         kept = rec.close_cut()
         rel = self.spool.relative(rec.files.xml)
         if kept:
-            event = self._take_event(rec, "finished", "the disk filled up; the take so far "
+            event = take_event(self.spool, rec, "finished", "the disk filled up; the take so far "
                                                       "was kept")
             self._hand_on(event)
         else:
-            self._hand_on(self._take_event(rec, "discarded", "the disk filled up before the "
+            self._hand_on(take_event(self.spool, rec, "discarded", "the disk filled up before the "
                                                              "first frame was written"))
         self._check_space(time.monotonic(), force=True)
         self._set_state("error", f"the disk is full ({self._free_bytes >> 20} MB free): "
@@ -510,24 +474,18 @@ class CaptureService:
         try:
             if discard:
                 rec.discard()
-                event = self._take_event(rec, "discarded", reason)
+                event = take_event(self.spool, rec, "discarded", reason)
             else:
                 try:
                     rec.close()
                 except DiskFull:
                     rec.close_cut()
-                event = self._take_event(rec, "finished", reason)
+                event = take_event(self.spool, rec, "finished", reason)
             self._hand_on(event)
         except Exception as exc:
             log.exception("closing take %s failed", rec.files.id)
-            event = self._take_event(rec, "failed", f"closing it failed: {exc}")
+            event = take_event(self.spool, rec, "failed", f"closing it failed: {exc}")
         self._commands.put(("_finished", event, None))
-
-    def _take_event(self, rec: Recording, status: str, reason: str) -> dict:
-        return {"v": P.VERSION, "event": "take", "id": rec.files.id,
-                "path": self.spool.relative(rec.files.xml), "status": status,
-                "reason": reason, "frames": rec.frames,
-                "duration_s": round(rec.duration_s, 3)}
 
     def _hand_on(self, event: dict) -> None:
         """Log a take's end, tell the viewers, and give a kept one to the job queue's hook."""
@@ -647,17 +605,3 @@ class CaptureService:
         self._latest = event
         if viewers:
             self.server.publish_state(event)
-
-
-def _jobs_for_takes(config, spool: Path) -> dict:
-    """Each take's jobs from the job queue when it is installed (issue 19), else nothing."""
-    try:
-        from ..jobs import jobs_for_takes
-    except ImportError:
-        return {}
-    try:
-        return jobs_for_takes(config, spool)
-    except Exception as exc:
-        log.warning("the job queue did not answer: %s", exc)
-        return {}
-

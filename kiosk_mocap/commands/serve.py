@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     from ..capture.service import CaptureService
     from ..capture.settings import CaptureSettings
     from ..logsetup import setup_logging
-    from ..sensor.select import choose_sensor
+    from ..sensor.kinect import NoKinect
+    from ..sensor.select import SensorChoice, choose_sensor
 
     setup_logging(args.log_level)
     config, paths = load(args)
@@ -99,7 +100,15 @@ def run(args: argparse.Namespace) -> int:
     if settings.free_space_floor_mb < 0:
         raise InputError("--free-space-floor must be at least 0")
     spec = args.sensor or parse_sensor_spec(config.sensor.source)
-    sensor = choose_sensor(spec, realtime=True, say=log.warning)
+    try:
+        sensor = choose_sensor(spec, realtime=True, say=log.warning)
+    except NoKinect as exc:
+        if spec.kind != "kinect":
+            raise
+        # A kiosk may boot before its sensor is plugged in: wait for it (sensor-lost).
+        from ..sensor.libusb import LibusbTransport
+        log.warning("%s; waiting for it to be plugged in", exc.message)
+        sensor = SensorChoice(LibusbTransport(), "kinect", "the Kinect (not plugged in yet)")
     service = CaptureService(sensor, paths.spool, paths.socket, settings, config=config,
                              on_take_finished=take_finished_hook(config, paths.spool))
     stop = threading.Event()
