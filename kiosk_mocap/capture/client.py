@@ -145,8 +145,8 @@ class CaptureClient:
         with self._lock:
             rid = next(self._ids)
             try:
-                self._sock.sendall(P.request_line(rid, cmd, {k: v for k, v in args.items()
-                                                             if v is not None}))
+                self._send(P.request_line(rid, cmd, {k: v for k, v in args.items()
+                                                     if v is not None}))
                 while True:
                     message = self._reader.read()
                     if message.get("id") == rid:
@@ -166,6 +166,18 @@ class CaptureClient:
             err = message.get("error") or {}
             raise ServiceError(err.get("code", P.INTERNAL), err.get("message", "refused"))
         return message.get("data") or {}
+
+    def _send(self, line: bytes) -> None:
+        try:
+            self._sock.sendall(line)
+        except OSError:
+            # The service may have refused us and hung up: its reason is worth more than EPIPE.
+            self._sock.settimeout(1.0)
+            try:
+                _check_refusal(self._reader.read(), self.path)
+            except (OSError, ServiceUnavailable, ValueError):
+                pass
+            raise
 
     def _drop(self) -> None:
         if self._sock is not None:

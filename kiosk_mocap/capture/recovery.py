@@ -56,7 +56,7 @@ def recover_takes(spool: Spool) -> list[dict]:
         events.append(_event(take, rel, "recovered", report.frames_kept,
                              record["duration_s"],
                              f"{RECOVERED_END}: {report.frames_kept} frames kept, "
-                             f"{report.bytes_removed} bytes of a cut frame dropped"))
+                             f"{report.bytes_removed} bytes after the last whole frame dropped"))
     return events
 
 

@@ -284,6 +284,10 @@ class ControlServer:
             self.refused += 1
             log.warning("refused a connection from %s, uid %d: not this service's user, root "
                         "or a member of group %s", peer, uid, self.access.group or "(none set)")
+            # Let its first request arrive (a second at most) before answering and closing,
+            # so that the refusal is what the client reads, not a broken pipe.
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(reader.readline(), 1.0)
             writer.write(P.encode(P.error_reply(None, P.FORBIDDEN, (
                 f"user {_user_name(uid)} may not use this capture service; ask for membership "
                 f"of group {self.access.group}" if self.access.group else

@@ -356,9 +356,9 @@ class CaptureService:
                 self._set_state("ready", "a person is tracked")
             elif not person and self.state == "ready":
                 self._set_state("waiting", "nobody in view")
+            if self._rearm_person and self._trigger.left(now):
+                self._rearm_person = 0          # the last auto take's person has gone
             if self.auto and person:
-                if self._rearm_person and self._trigger.left(now):
-                    self._rearm_person = 0
                 if (person != self._rearm_person and self._trigger.holding_still(now)
                         and self._space_ok()):
                     self._begin_countdown(self.settings.countdown_s, None, auto=True)
