@@ -36,6 +36,7 @@ COMMANDS = {
     "install-system": "install_system",
     "serve": "serve",
     "ctl": "ctl",
+    "doctor": "doctor",
 }
 
 
