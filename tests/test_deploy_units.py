@@ -15,6 +15,7 @@ import pytest
 
 from kiosk_mocap.cli import COMMANDS, build_parser
 from kiosk_mocap.commands.install_system import SHIPPED_EXEC, UNITS, installed_command
+from systemd_units import unit_lines
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "systemd"
@@ -40,16 +41,6 @@ def root(tmp_path_factory):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     return prefix
-
-
-def unit_lines(path: Path) -> dict[str, list[str]]:
-    """key -> every value it is given (comments and sections dropped)."""
-    keys: dict[str, list[str]] = {}
-    for line in path.read_text().splitlines():
-        if "=" in line and not line.lstrip().startswith(("#", ";", "[")):
-            key, value = line.split("=", 1)
-            keys.setdefault(key.strip(), []).append(value.strip())
-    return keys
 
 
 def installed_units(root):

@@ -5,8 +5,6 @@ import os
 import socket
 from pathlib import Path
 
-import pytest
-
 from kiosk_mocap import paths as P
 from kiosk_mocap.config import load_config
 
