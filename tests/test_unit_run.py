@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 
 from kiosk_mocap.cli import COMMANDS
+from kiosk_mocap.doctor import Context
+from kiosk_mocap.doctor.services import check_service, check_worker
 from other_user import installation_for
 from systemd_units import UnitProcess
 
@@ -106,11 +108,18 @@ def test_serve_comes_up_notifies_and_pings_the_watchdog_then_stops_on_sigterm(in
         serve.start()
         notify.wait_for("READY=1", 90)
         notify.wait_for("WATCHDOG=1", float(serve.keys["WatchdogSec"][0]))
+        control = root / "run/kiosk-mocap/control.sock"
         from kiosk_mocap.capture.client import CaptureClient
-        with CaptureClient(root / "run/kiosk-mocap/control.sock", timeout_s=10) as client:
+        with CaptureClient(control, timeout_s=10) as client:
             status = client.status()
         assert status["state"] in ("waiting", "ready")
+        assert control.stat().st_uid == 65534          # made by the unit's user
+        # doctor's service check sees it answer, and then not
+        context = Context.load(config, socket=control)
+        assert check_service(context).status == "ok"
         assert serve.stop(float(serve.keys["TimeoutStopSec"][0])) == 0
+        stopped = check_service(context)
+        assert stopped.status == "fail" and "does not answer" in stopped.message
     finally:
         serve.close()
         notify.close()
@@ -135,6 +144,10 @@ def test_the_worker_comes_up_and_beats(installed):
                     env.setenv("STATE_DIRECTORY", worker.env["STATE_DIRECTORY"])
                     beats = worker_heartbeats(load_config(config), root / "var/spool/kiosk-mocap")
         assert beats, worker.output()
+        with pytest.MonkeyPatch.context() as env:
+            env.setenv("STATE_DIRECTORY", worker.env["STATE_DIRECTORY"])
+            alive = check_worker(Context.load(config))
+        assert alive.status == "ok", alive
         assert worker.stop(float(worker.keys["TimeoutStopSec"][0])) == 0
     finally:
         worker.close()
