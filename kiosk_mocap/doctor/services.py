@@ -26,11 +26,8 @@ def _sqlite_path(context: Context) -> Path | None:
 
 
 def check_queue(context: Context) -> Check:
-    url = context.config.queue.url
     db = _sqlite_path(context)
-    if db is not None:
-        return _check_sqlite(db)
-    return _check_redis(url)
+    return _check_redis(context.config.queue.url) if db is None else _check_sqlite(db)
 
 
 def _check_sqlite(db: Path) -> Check:
