@@ -27,10 +27,10 @@ def _sqlite_path(context: Context) -> Path | None:
 
 def check_queue(context: Context) -> Check:
     db = _sqlite_path(context)
-    return _check_redis(context.config.queue.url) if db is None else _check_sqlite(db)
+    return _check_redis(context.config.queue.url) if db is None else _check_sqlite(db, context.user)
 
 
-def _check_sqlite(db: Path) -> Check:
+def _check_sqlite(db: Path, user: str) -> Check:
     folder = db.parent
     if not db.exists():
         ancestor = existing_ancestor(folder)
@@ -38,7 +38,8 @@ def _check_sqlite(db: Path) -> Check:
         if problem is None:
             return Check("queue", OK, f"SQLite queue {db} will be made on first use")
         return Check("queue", FAIL, f"the SQLite queue {db} cannot be made: {ancestor} {problem}",
-                     f"make {ancestor} writable for this user, or set [queue] url")
+                     f"`sudo install -d -o {user} {folder}`, or set "
+                     "[paths] state (or [queue] url) to a place this user may write")
     mount = mount_of(db)
     try:
         # A write transaction taken and given back: shows the file (and its -wal, -shm beside
