@@ -11,6 +11,7 @@ from pathlib import Path
 from ..paths import SYSTEM_CONFIG
 from . import FAIL, OK, WARN, Check, Context, existing_ancestor, writable_folder
 
+FSTAB = Path("/etc/fstab")
 NETWORK_FILESYSTEMS = {"nfs", "nfs4", "cifs", "smb3", "smbfs", "fuse.sshfs", "9p", "ceph", "glusterfs"}
 
 
@@ -48,10 +49,10 @@ def mount_of(path: Path) -> tuple[Path, str, set[str]] | None:
     return best
 
 
-def fstab_mount_points(fstab: Path = Path("/etc/fstab")) -> list[Path]:
+def fstab_mount_points() -> list[Path]:
     points = []
     try:
-        lines = fstab.read_text(errors="replace").splitlines()
+        lines = FSTAB.read_text(errors="replace").splitlines()
     except OSError:
         return points
     for line in lines:
