@@ -352,9 +352,9 @@ def test_write_take_is_atomic(tmp_path, monkeypatch):
         if len(calls) == 2:
             raise OSError("disk went away")
         return original(*args)
-    original = kx._encode
-    monkeypatch.setattr(kx, "_encode", encode_then_fail)
-    monkeypatch.setattr(kx, "_WRITE_CHUNK", 4)
+    original = kx.write._encode
+    monkeypatch.setattr(kx.write, "_encode", encode_then_fail)
+    monkeypatch.setattr(kx.write, "_WRITE_CHUNK", 4)
     with pytest.raises(OSError, match="disk went away"):
         kx.write_take(make_take(10), path)
     assert path.read_text() == "old contents"
@@ -450,7 +450,7 @@ def test_root_namespace_declarations_do_not_matter(tmp_path):
 def test_canonical_frames_take_the_fast_path(tmp_path, monkeypatch):
     def no_slow_path(*args):
         raise AssertionError("a canonical frame went through the exact check")
-    monkeypatch.setattr(kx, "_exact_frame", no_slow_path)
+    monkeypatch.setattr(kx.stream, "_exact_frame", no_slow_path)
     assert len(kx.read_take(THESIS)) == 1
     path = tmp_path / "gen.xml"
     kx.write_take(make_take(50), path)
@@ -492,7 +492,7 @@ def test_reading_does_not_load_the_whole_file(tmp_path):
             CountingReader.consumed += len(data)
             return data
     with CountingReader(path) as source:
-        frames = kx._read_frames(source, str(path), 8, lambda: str(path))
+        frames = kx.stream._read_frames(source, str(path), 8, lambda: str(path))
         first = next(frames)
         assert len(first[0]) == 8
         assert CountingReader.consumed < path.stat().st_size / 10
@@ -849,7 +849,7 @@ def test_dtds_and_entities_are_refused_before_parsing(tmp_path, canary, web_serv
 def test_the_parser_refuses_them_too(tmp_path, canary, web_server, monkeypatch):
     # Even with the prolog check out of the way, nothing is resolved, loaded or fetched.
     url, requests = web_server
-    monkeypatch.setattr(kx, "_scan_prolog", lambda head, at_eof, path: kx._Prolog(True, None))
+    monkeypatch.setattr(kx.prolog, "_scan_prolog", lambda head, at_eof, path: kx.prolog._Prolog(True, None))
     for name, text in hostile_files(canary, url).items():
         path = save(tmp_path, text, f"{name}.xml")
         with pytest.raises(InputError) as caught:
@@ -857,7 +857,7 @@ def test_the_parser_refuses_them_too(tmp_path, canary, web_server, monkeypatch):
         assert caught.value.exit_code == 2
         assert "CANARY" not in str(caught.value) and "LEAKED" not in str(caught.value)
     assert requests == []
-    options = kx._ITERPARSE_OPTIONS
+    options = kx.layout._ITERPARSE_OPTIONS
     assert (options["resolve_entities"], options["no_network"], options["load_dtd"]) == (False, True, False)
 
 

@@ -16,7 +16,7 @@ def test_parallel_read_equals_the_one_process_read(tmp_path, workers):
     path = save(tmp_path, take_text(tmp_path, take))
     one = kx.read_take(path, workers=1)
     many = kx.read_take(path, workers=workers)
-    assert kx._read_in_parallel(str(path), workers) is not None     # it did run in parallel
+    assert kx.parallel._read_in_parallel(str(path), workers) is not None     # it did run in parallel
     np.testing.assert_array_equal(many.times, one.times)
     np.testing.assert_array_equal(many.positions, one.positions)
     np.testing.assert_array_equal(many.states, one.states)

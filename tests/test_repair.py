@@ -130,7 +130,7 @@ def test_random_cuts_across_the_whole_file(recording, scratch):
 
 def test_scanning_back_in_small_blocks(recording, scratch, monkeypatch):
     # Blocks far smaller than a frame: tags fall across block boundaries everywhere.
-    monkeypatch.setattr(kx, "_SCAN_BLOCK", 61)
+    monkeypatch.setattr(kx.recovery, "_SCAN_BLOCK", 61)
     end = recording.frame_ends[2]
     for cut in range(end - 90, end + 90):
         path = recording.killed_at(scratch, cut)
@@ -247,7 +247,7 @@ def test_what_is_not_a_take_is_refused(tmp_path, content, problem):
 def test_large_take_is_read_in_bounded_pieces(tmp_path, monkeypatch):
     # With 64 KiB blocks a 1.6 MB take stands in for a multi-GB one: the file is read once,
     # front to back, plus a few blocks, and never in one piece.
-    monkeypatch.setattr(kx, "_SCAN_BLOCK", 1 << 16)
+    monkeypatch.setattr(kx.recovery, "_SCAN_BLOCK", 1 << 16)
     path = tmp_path / "long.xml"
     kx.write_take(make_take(300), path)
     data = path.read_bytes()
@@ -276,7 +276,7 @@ def test_large_take_is_read_in_bounded_pieces(tmp_path, monkeypatch):
     def tracking_open(file, mode="r", *args, **kwargs):
         stream = real_open(file, mode, *args, **kwargs)
         return Tracked(stream) if "r" in mode and Path(file) == path else stream
-    monkeypatch.setattr(kx, "open", tracking_open, raising=False)
+    monkeypatch.setattr(kx.recovery, "open", tracking_open, raising=False)
     assert kx.repair(path)[0] == 299
     assert max(reads) <= (1 << 16) + 64
     assert sum(reads) <= len(data) + 5 * (1 << 16)
