@@ -48,7 +48,7 @@ class Take:
     """A recorded motion: per frame a time and 20 joint positions with tracking states.
 
     times      (N,)        float64 seconds from the first frame
-    positions  (N, 20, 3)  float64 metres, camera space (see DESIGN.md)
+    positions  (N, 20, 3)  float64 metres, camera space (see docs/conventions.md)
     states     (N, 20)     uint8 TrackingState values
     meta       what the XML cannot hold (sensor, gravity, dropped frames, source, ...);
                it travels in the JSON sidecar.

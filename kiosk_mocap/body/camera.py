@@ -3,7 +3,7 @@
 Room (world) frame: metres, origin on the floor straight below the sensor, +Y up, +Z the
 horizontal direction the sensor faces, +X to the sensor's left (so the camera frame at zero
 tilt is the world frame lifted by the sensor height). Camera frame: the SDK's skeleton space
-(DESIGN.md): +Z out of the lens, +Y up, +X to the sensor's left. A positive tilt pitches the
+(docs/conventions.md): +Z out of the lens, +Y up, +X to the sensor's left. A positive tilt pitches the
 sensor up, as the motor's positive angles do.
 
 Pixels follow `kiosk_mocap.sensor.depth.DepthIntrinsics.unproject`: column u grows to the
