@@ -166,14 +166,16 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
         mm = sense(empty.depth, empty.cos, seq.camera, seq.model, seq.noise, seq.rng).mm
         tracker.update(mm)
         if alone is not None:
-            alone.update(mm)
+            alone.update(tracker.tracking_frame(mm))
     count = seq.frame_count if frames is None else min(frames, seq.frame_count)
     hip = JOINT_INDEX["HipCenter"]
     for k in range(count):
         f = seq.frame(k)
         if alone is not None:
+            # the segmentation alone, on the frame as the tracker sees it (halved from 640x480:
+            # the halving is timed with it, as it is in the tracker's time)
             t0 = time.perf_counter()
-            alone.update(f.mm)
+            alone.update(tracker.tracking_frame(f.mm))
             tally.segment_s.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         out = tracker.update(f.mm)

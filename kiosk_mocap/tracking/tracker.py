@@ -127,7 +127,9 @@ class Tracker:
         if top_cut_m < self.fit.config.head_cut_m and np.isfinite(width):
             self._pelvis_widths = (self._pelvis_widths + [width])[-self.width_frames:]
 
-    def update(self, depth_mm: np.ndarray) -> TrackedFrame:
+    def tracking_frame(self, depth_mm: np.ndarray) -> np.ndarray:
+        """A depth frame of the sensor's size as the tracker sees it: uint16, every other pixel
+        of every other row of a 640x480 frame (`intrinsics` are this image's)."""
         d = np.asarray(depth_mm)
         expect = (self.input_intrinsics.height, self.input_intrinsics.width)
         if d.shape != expect:
@@ -135,7 +137,10 @@ class Tracker:
                              f"{expect[1]}x{expect[0]}")
         if self.halve:
             d = d[::2, ::2]
-        d = np.ascontiguousarray(d, dtype=np.uint16)
+        return np.ascontiguousarray(d, dtype=np.uint16)
+
+    def update(self, depth_mm: np.ndarray) -> TrackedFrame:
+        d = self.tracking_frame(depth_mm)
         seg = self.segmenter.update(d)
         nan = np.full((JOINT_COUNT, 3), np.nan)
         none = np.zeros(JOINT_COUNT, np.uint8)

@@ -251,3 +251,25 @@ def test_the_pelvis_push_in_follows_the_persons_width():
     scale_28, scale_25 = scale[28][0], scale[25][0]
     assert scale_28 / scale_25 == pytest.approx(scale[28][1] / scale[25][1], rel=0.2)
     assert 0.6 < scale_25 < 0.95 and 1.1 < scale_28 < 1.6
+
+
+def test_eval_tracker_runs_every_option_its_help_offers(capsys):
+    # A real sensor delivers 640x480, which the tracker halves: --width 640 goes that way,
+    # the segmentation timed alone included. Every option of the parser is given here once.
+    from kiosk_mocap.commands import eval_tracker
+    options = {"--distances": "2.2", "--yaws": "10", "--bodies": "average", "--sensor-height": "0.9",
+               "--tilt": "2", "--noise": "none", "--score-range": "0.5,6", "--frames": "3",
+               "--model": str(SHIPPED), "--smoothing": "none", "--width": "640"}
+    parser = eval_tracker.add_parser(__import__("argparse").ArgumentParser().add_subparsers(),
+                                     "eval-tracker")
+    offered = {s for a in parser._actions for s in a.option_strings if s.startswith("--")}
+    assert offered - {"--help"} == set(options) | {"--json"}
+    args = ["eval-tracker", str(WALK)] + [x for pair in options.items() for x in pair]
+    assert main(args + ["--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["settings"]["width"] == 640 and r["settings"]["noise"] == "none"
+    assert r["settings"]["bodies"] == ["average"] and r["settings"]["smoothing"] == "none"
+    assert r["frames"] > 0 and r["median_segment_ms"] > 0
+    assert main(args) == 0                       # and the printed table
+    out = capsys.readouterr().out
+    assert "HipCenter" in out and "Traceback" not in out
