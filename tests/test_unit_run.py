@@ -178,7 +178,7 @@ def test_the_app_draws_on_a_terminal_while_serve_runs(installed):
         notify.wait_for("READY=1", 90)
         # StandardInput=tty: a terminal of its own, here a tmux pane of the VT's size
         env = " ".join(f"{k}={json.dumps(v)}" for k, v in app.env.items())
-        inner = f"cd {app.cwd} && env -i {env} {' '.join(map(json.dumps, app.command))} 2>>{app.log_path}"
+        inner = f"cd {app.cwd} && env -i {env} {' '.join(map(json.dumps, app.command))}"
         subprocess.run(["tmux", "new-session", "-d", "-s", session, "-x", "80", "-y", "25", inner],
                        check=True, timeout=30)
         deadline = time.monotonic() + 60
@@ -189,7 +189,7 @@ def test_the_app_draws_on_a_terminal_while_serve_runs(installed):
                                     capture_output=True, text=True, timeout=30).stdout
             if "waiting" in screen.lower() or "step" in screen.lower():
                 break
-        assert "waiting" in screen.lower() or "step" in screen.lower(), screen + app.output()
+        assert "waiting" in screen.lower() or "step" in screen.lower(), screen
     finally:
         subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True, timeout=30)
         serve.close()
