@@ -1,4 +1,5 @@
-"""kiosk-mocap convert: a take (thesis XML) to BVH, with its accuracy measured and printed."""
+"""kiosk-mocap convert: a take (thesis XML) to BVH, FBX, glTF or Maya ASCII, with the accuracy of
+the BVH every format is written from measured and printed."""
 
 from __future__ import annotations
 
@@ -7,10 +8,11 @@ import json
 import os
 from pathlib import Path
 
-from ..convert import UNITS, convert_take
+from ..convert import UNITS
 from ..errors import InputError
 from ..formats.bvh_write import PROFILES
 from ..formats.kinect_xml import read_take
+from ..handoff import FORMATS, default_extension, format_for, write_output
 from ..motion.fill import DEFAULT_MAX_GAP, METHODS as FILL_METHODS
 from ..skeleton import JOINT_NAMES, MIRROR
 from .arguments import refuse_to_overwrite
@@ -18,15 +20,22 @@ from .arguments import refuse_to_overwrite
 
 def add_parser(subparsers, name):
     p = subparsers.add_parser(
-        name, help="convert a take to BVH for MotionBuilder, Maya and Blender",
-        description="Convert a take (thesis XML) to BVH: fixed bone lengths, a T-pose rest, "
-                    "rotations solved from the joint positions, a fixed frame rate. Prints how "
-                    "far the BVH's joints are from the take's tracked joints.")
+        name, help="convert a take to BVH, FBX, glTF or Maya ASCII",
+        description="Convert a take (thesis XML) to a skeleton with its animation: fixed bone "
+                    "lengths, a T-pose rest, rotations solved from the joint positions, a fixed "
+                    "frame rate. The format follows the output's extension (.bvh, .fbx, .glb, "
+                    ".gltf, .ma) or --format; every format is written from the same BVH numbers. "
+                    "Prints how far the BVH's joints are from the take's tracked joints.")
     p.add_argument("take", help="the take, TAKE.xml")
-    p.add_argument("-o", "--output", help="BVH file to write (default: TAKE.bvh beside the take)")
+    p.add_argument("-o", "--output", help="file to write (default: TAKE.bvh, or TAKE with the "
+                                          "--format's extension, beside the take)")
+    p.add_argument("--format", choices=list(FORMATS),
+                   help="; ".join(f"{name}: {what}" for name, (_, what) in FORMATS.items())
+                        + " (default: by the output's extension)")
     p.add_argument("--profile", choices=list(PROFILES), default="humanik",
                    help="joint names and layout: humanik (MotionBuilder, default), kinect, thesis")
-    p.add_argument("--units", choices=list(UNITS), default="cm", help="output length unit (default cm)")
+    p.add_argument("--units", choices=list(UNITS), default="cm",
+                   help="output length unit (default cm; glTF is always in metres)")
     p.add_argument("--fps", type=float, help="output frame rate (default: the take's rate, rounded "
                                               "to the nearest common rate)")
     p.add_argument("--no-symmetric", dest="symmetric", action="store_false",
@@ -42,18 +51,19 @@ def add_parser(subparsers, name):
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.output) if args.output else Path(args.take).with_suffix(".bvh")
+    out = Path(args.output) if args.output else Path(args.take).with_suffix(default_extension(args.format or "bvh"))
+    fmt = format_for(out, args.format)
     refuse_to_overwrite(out, args.force)
     if args.fps is not None and not (0 < args.fps <= 1000):
         raise InputError(f"--fps {args.fps} is out of range", hint="use a rate between 1 and 1000")
     take = read_take(args.take)
-    report = convert_take(take, out, profile=args.profile, units=args.units, fps=args.fps,
+    report = write_output(take, out, fmt, profile=args.profile, units=args.units, fps=args.fps,
                           symmetric=args.symmetric, source=os.fspath(args.take),
                           fill=args.fill, max_gap=args.max_gap)
     table = report.joint_error_table()
     if args.json:
         print(json.dumps({
-            "output": os.fspath(out), "frames_in": report.frames_in, "frames_out": report.frames_out,
+            "output": os.fspath(out), "format": fmt, "frames_in": report.frames_in, "frames_out": report.frames_out,
             "fps": report.fps, "duration_s": report.duration, "dropped_frames": report.dropped_frames,
             "profile": report.profile, "units": report.units, "symmetric": args.symmetric,
             "filled_joint_frames": report.filled_joint_frames,
@@ -64,9 +74,9 @@ def run(args: argparse.Namespace) -> int:
             "max_error_mm": report.max_error_mm,
         }, indent=2))
         return 0
-    print(f"wrote {out}: {report.frames_out} frames at {report.fps:g} fps "
+    print(f"wrote {out} ({fmt}): {report.frames_out} frames at {report.fps:g} fps "
           f"({report.frames_in} take frames, {report.duration:.2f} s, {report.dropped_frames} dropped), "
-          f"profile {report.profile}, {report.units}")
+          f"profile {report.profile}, {'m' if fmt in ('glb', 'gltf') else report.units}")
     if report.gap_fill is not None:
         g = report.gap_fill
         print(f"filled {g['gaps_filled']} gaps up to {g['max_gap_s']:g} s ({g['samples_filled']} joint "
