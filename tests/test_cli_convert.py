@@ -70,7 +70,7 @@ def test_an_internal_failure_exits_1_and_says_so(tmp_path, monkeypatch, capsys):
     def broken(*args, **kwargs):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr("kiosk_mocap.commands.convert.convert_take", broken)
+    monkeypatch.setattr("kiosk_mocap.convert.convert_take", broken)   # what every format runs
     assert cli.main(["convert", str(take_path)]) == 1
     assert "internal error" in capsys.readouterr().err
     assert not (tmp_path / "t.bvh").exists()

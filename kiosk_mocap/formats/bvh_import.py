@@ -3,10 +3,14 @@ into a Kinect take.
 
 Steps, each a pure function:
 
-1. **Map joints** (`map_skeleton`): each of the 20 Kinect joints gets a point of the BVH skeleton
-   from `NAME_TABLE`. Names are compared without case and without a namespace prefix
-   (``mixamorig:LeftArm`` -> ``LeftArm``). The table holds one naming scheme per entry, tried in
-   order; the first scheme that places all 20 joints is used.
+1. **Map joints** (`map_skeleton`): the hierarchy's structure (`bvh_structure`: the chain from
+   the root to the head, two arms leaving the upper spine, two legs reaching down from the hips,
+   left and right by the rest pose) places each of the 20 Kinect joints; names are hints that
+   choose among the joints the structure allows. Names are compared without case and without a
+   namespace prefix (``mixamorig:LeftArm`` -> ``LeftArm``) against `NAME_TABLE`, one naming
+   scheme per entry, tried in order; the first scheme whose every point agrees with the
+   structure is used as it is. A hierarchy that is not a humanoid is refused saying which chain
+   is missing.
 2. **Pose** the skeleton by forward kinematics (`bvh.global_transforms`) and read the mapped points.
 3. **Units** (`detect_units`): the rest skeleton's standing height in file units (the longer leg's
    bone lengths from ankle to root plus the bone lengths from root to head, plus the head's End
@@ -32,7 +36,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, Take, TrackingState
-from . import bvh
+from . import bvh, bvh_structure
 from .bvh import Bvh, BvhSkeleton, PositionChannels
 
 END = "End Site"
@@ -59,10 +63,11 @@ def _end(joint: str) -> Point:
     return Point(joint, END, 1.0)
 
 
-def _sided(template: dict[str, tuple[Point, ...]]) -> dict[str, tuple[Point, ...]]:
-    """Expand entries written for the left side ('Left', 'L') to the right side as well."""
+def _sided(template: dict[str, tuple[Point, ...]], left: str = "Left",
+           right: str = "Right") -> dict[str, tuple[Point, ...]]:
+    """Expand entries written for the left side (`left` in names) to the right side as well."""
     def swap(name: str) -> str:
-        return name.replace("Left", "Right")
+        return name.replace(left, right)
 
     table = dict(template)
     for joint, points in template.items():
@@ -90,6 +95,22 @@ NAME_TABLE: dict[str, dict[str, tuple[Point, ...]]] = {
         "AnkleLeft": (Point("AnkleLeft"),),
         "FootLeft": (Point("FootLeft"), _end("AnkleLeft")),
     }),
+    # The Bandai Namco Research Motiondataset: "_L"/"_R" suffixes; Spine is the lower back,
+    # Chest the upper (where the clavicles start), Hand_L's End Site the hand's end.
+    "bandai": _sided({
+        "HipCenter": (Point("Hips"),),
+        "Spine": (Point("Spine"),),
+        "ShoulderCenter": (Point("Neck"),),
+        "Head": (Point("Head"),),
+        "ShoulderLeft": (Point("UpperArm_L"),),
+        "ElbowLeft": (Point("LowerArm_L"),),
+        "WristLeft": (Point("Hand_L"),),
+        "HandLeft": (_end("Hand_L"),),
+        "HipLeft": (Point("UpperLeg_L"),),
+        "KneeLeft": (Point("LowerLeg_L"),),
+        "AnkleLeft": (Point("Foot_L"),),
+        "FootLeft": (Point("Toes_L"), _end("Foot_L")),
+    }, left="_L", right="_R"),
     # The 2013 thesis (its Table 4.1, and kiosk-mocap's "thesis" export): each joint is named
     # after the bone that ends at it (LeftUpArm sits at the elbow); the head, hands and feet are
     # End Sites.
@@ -211,10 +232,21 @@ def normalise_name(name: str) -> str:
 
 
 def map_skeleton(skeleton: BvhSkeleton, source: str | None = None) -> JointMapping:
-    """Choose the first scheme of NAME_TABLE that places every Kinect joint on `skeleton`."""
+    """Place the 20 Kinect joints on `skeleton` by its structure, names as hints.
+
+    The chains come from `bvh_structure.analyse`. A scheme of NAME_TABLE whose every point
+    agrees with the structure (see `_fits`) is used as it is; otherwise the best scheme's
+    agreeing points are kept and the rest come from the structure (scheme "<name>+structure",
+    or "structure").
+    A hierarchy the structure cannot read is still taken when one scheme names every joint."""
     by_name: dict[str, int] = {}
     for index, name in enumerate(skeleton.names):
         by_name.setdefault(normalise_name(name), index)
+    try:
+        body = bvh_structure.analyse(skeleton)
+        reason = ""
+    except bvh_structure.NotHumanoid as exc:
+        body, reason = None, str(exc)
 
     def resolve(point: Point) -> tuple[int, int | None] | None:
         joint = by_name.get(normalise_name(point.joint))
@@ -227,32 +259,133 @@ def map_skeleton(skeleton: BvhSkeleton, source: str | None = None) -> JointMappi
         toward = by_name.get(normalise_name(point.toward))
         return None if toward is None else (joint, toward)
 
-    best_missing: list[str] | None = None
-    best_scheme = ""
+    best: tuple[str, dict[int, tuple[Point, int, int | None]]] | None = None
     for scheme, table in NAME_TABLE.items():
-        chosen: list[tuple[Point, int, int | None]] = []
-        missing: list[str] = []
-        for kinect in JOINT_NAMES:
-            for point in table[kinect]:
+        chosen: dict[int, tuple[Point, int, int | None]] = {}
+        for kinect, name in enumerate(JOINT_NAMES):
+            for point in table[name]:
                 found = resolve(point)
-                if found is not None:
-                    chosen.append((point, *found))
+                if found is not None and (body is None or _fits(skeleton, body, kinect, *found)):
+                    chosen[kinect] = (point, *found)
                     break
-            else:
-                missing.append(kinect)
-        if not missing:
-            return JointMapping(scheme, tuple(c[0] for c in chosen), tuple(c[1] for c in chosen),
-                                tuple(c[2] for c in chosen))
-        if best_missing is None or len(missing) < len(best_missing):
-            best_missing, best_scheme = missing, scheme
-    raise InputError(
-        f"cannot map this BVH hierarchy to the Kinect joints: no joint for "
-        f"{', '.join(best_missing or [])} (closest naming scheme: {best_scheme}); "
-        f"the file's joints are: {', '.join(skeleton.names)}",
-        source,
-        hint="supported names are the Kinect SDK names, the thesis names, classic Biovision, "
-             "and MotionBuilder/HumanIK/Mixamo/CMU names (see NAME_TABLE in "
-             "kiosk_mocap/formats/bvh_import.py)")
+        if len(chosen) == JOINT_COUNT:
+            return _mapping(scheme, chosen)
+        if best is None or len(chosen) > len(best[1]):
+            best = (scheme, chosen)
+    if body is None:
+        missing = [n for k, n in enumerate(JOINT_NAMES) if k not in best[1]]
+        raise InputError(
+            f"this BVH hierarchy is not a humanoid: {reason}; nor do its names place "
+            f"{', '.join(missing)} (closest naming scheme: {best[0]}); "
+            f"the file's joints are: {', '.join(skeleton.names)}",
+            source,
+            hint="a humanoid has a chain from the root to the head, two arms leaving the upper "
+                 "spine and two legs reaching down from the hips (names known besides: see "
+                 "NAME_TABLE in kiosk_mocap/formats/bvh_import.py)")
+    chosen = {k: _structural_point(skeleton, body, k) for k in range(JOINT_COUNT)} | best[1]
+    scheme = f"{best[0]}+structure" if best[1] else "structure"
+    return _mapping(scheme, chosen)
+
+
+_J = JOINT_INDEX
+_MIDLINE = {_J["HipCenter"], _J["Spine"], _J["ShoulderCenter"], _J["Head"]}
+
+
+def _limb_of(body: "bvh_structure.Humanoid", kinect: int) -> "bvh_structure.Limb":
+    name = JOINT_NAMES[kinect]
+    side = "Left" if name.endswith("Left") else "Right"
+    part = name[:-len(side)]
+    return (body.arms if part in ("Shoulder", "Elbow", "Wrist", "Hand") else body.legs)[side]
+
+
+def _fits(skeleton: BvhSkeleton, body: "bvh_structure.Humanoid", kinect: int, joint: int,
+          toward: int | None) -> bool:
+    """Whether a point a name gives agrees with the structure: a hand or foot anywhere past
+    the wrist or ankle (any finger base will do), the head above the neck, the spine from the
+    pelvis up to where the arms leave, the neck where the arms leave or at the joint above,
+    every other joint where the structure puts it (there names only choose among joints at one
+    place, like a zero-length joint on the wrist)."""
+    if toward is not None and toward != -1 and kinect != _J["Spine"]:
+        return False
+    spine = list(body.spine)
+    if kinect in (_J["HandLeft"], _J["HandRight"], _J["FootLeft"], _J["FootRight"]):
+        limb = _limb_of(body, kinect)
+        return joint != limb.end and _descends(skeleton, joint, limb.end) or (joint, toward) == (limb.end, -1)
+    if kinect == _J["Head"]:
+        neck = _structural_point(skeleton, body, _J["ShoulderCenter"])[1]
+        return joint in spine and (spine.index(joint) > spine.index(neck) or toward == -1
+                                   and spine.index(joint) >= spine.index(neck))
+    if kinect == _J["ShoulderCenter"]:   # where the arms leave, or the joint above it
+        base = spine.index(body.arms_base)
+        return toward is None and joint in spine[base:base + 2]
+    if kinect == _J["Spine"]:
+        inside = lambda j: j in spine and spine.index(body.pelvis) <= spine.index(j) <= spine.index(body.arms_base)
+        return inside(joint) and (toward is None or inside(toward))
+    joints, _ = bvh_structure.rest_positions(skeleton)
+    structural = _structural_point(skeleton, body, kinect)[1]
+    return toward is None and np.linalg.norm(joints[joint] - joints[structural]) <= 0.005 * body.height
+
+
+def _descends(skeleton: BvhSkeleton, joint: int, ancestor: int) -> bool:
+    while joint >= 0:
+        if joint == ancestor:
+            return True
+        joint = int(skeleton.parents[joint])
+    return False
+
+
+def _structural_point(skeleton: BvhSkeleton, body: "bvh_structure.Humanoid",
+                      kinect: int) -> tuple[Point, int, int | None]:
+    """Where the structure alone puts a Kinect joint (see bvh_structure's docstring)."""
+    names = skeleton.names
+    at = lambda j: (Point(names[j]), j, None)
+    end = lambda j: (_end(names[j]), j, -1)
+    if kinect not in _MIDLINE:
+        limb = _limb_of(body, kinect)
+        part = JOINT_NAMES[kinect].removesuffix("Left").removesuffix("Right")
+        if part in ("Hand", "Foot"):
+            joint, at_end = limb.tip
+            return end(joint) if at_end else at(joint)
+        return at({"Shoulder": limb.root, "Hip": limb.root, "Elbow": limb.middle, "Knee": limb.middle,
+                   "Wrist": limb.end, "Ankle": limb.end}[part])
+    joints, _ = bvh_structure.rest_positions(skeleton)
+    spine = list(body.spine)
+    pelvis, arms_base = spine.index(body.pelvis), spine.index(body.arms_base)
+    # ShoulderCenter: the base of the neck, the next chain joint when it is close by.
+    neck = arms_base
+    if arms_base + 1 < len(spine) and np.linalg.norm(
+            joints[spine[arms_base + 1]] - joints[spine[arms_base]]) < 0.12 * body.height:
+        neck = arms_base + 1
+    if kinect == _J["HipCenter"]:
+        return at(body.pelvis)
+    if kinect == _J["ShoulderCenter"]:
+        return at(spine[neck])
+    if kinect == _J["Spine"]:
+        # About a quarter of the way up from the pelvis to the neck, as the Kinect's Spine is.
+        rise = joints[spine[neck], 1] - joints[body.pelvis, 1]
+        between = spine[pelvis + 1:arms_base]
+        if between:
+            return at(min(between, key=lambda j: abs(joints[j, 1] - joints[body.pelvis, 1] - 0.25 * rise)))
+        return (Point(names[body.pelvis], names[spine[neck]], 0.25), body.pelvis, spine[neck])
+    # Head: where the last bone of the chain above the neck starts (that bone is the head's).
+    above = [(j, False) for j in spine[neck + 1:]]
+    if body.head_is_end_site or skeleton.end_sites[spine[-1]] is not None:
+        above.append((spine[-1], True))
+    position = lambda p: joints[p[0]] + (skeleton.end_sites[p[0]] if p[1] else 0.0)
+    merged = []
+    for p in above:
+        if not merged or np.linalg.norm(position(p) - position(merged[-1])) > 0.005 * body.height:
+            merged.append(p)
+    if not merged:
+        return at(spine[neck])
+    joint, at_end = merged[-2] if len(merged) >= 2 else merged[0]
+    return end(joint) if at_end else at(joint)
+
+
+def _mapping(scheme: str, chosen: dict[int, tuple[Point, int, int | None]]) -> JointMapping:
+    rows = [chosen[k] for k in range(JOINT_COUNT)]
+    return JointMapping(scheme, tuple(r[0] for r in rows), tuple(r[1] for r in rows),
+                        tuple(r[2] for r in rows))
 
 
 def kinect_points(skeleton: BvhSkeleton, values: np.ndarray, mapping: JointMapping,
