@@ -275,7 +275,8 @@ def map_skeleton(skeleton: BvhSkeleton, source: str | None = None) -> JointMappi
     if body is None:
         missing = [n for k, n in enumerate(JOINT_NAMES) if k not in best[1]]
         raise InputError(
-            f"this BVH hierarchy is not a humanoid: {reason}; nor do its names place "
+            f"cannot map this BVH hierarchy to the Kinect joints: it is not a humanoid: {reason}; "
+            f"nor do its names place "
             f"{', '.join(missing)} (closest naming scheme: {best[0]}); "
             f"the file's joints are: {', '.join(skeleton.names)}",
             source,
