@@ -8,17 +8,18 @@ from pathlib import Path
 
 from ..errors import InputError
 from .arguments import finite_number, positive_number, refuse_to_overwrite
-from ..formats import bvh_import, detect, kinect_xml, msrc12, utkinect
+from ..formats import bvh_import, detect, kinect_xml, msr_action3d, msrc12, ntu_skeleton, utkinect
 from ..skeleton import Take
 
-IMPORT_FORMATS = ("msrc12", "utkinect", "bvh")
+IMPORT_FORMATS = ("msrc12", "utkinect", "ntu", "msr-action3d", "bvh")
 
 
 def add_parser(subparsers, name):
     p = subparsers.add_parser(
-        name, help="import skeletons from MSRC-12, UTKinect or BVH files as a take",
+        name, help="import skeletons from MSRC-12, UTKinect, NTU RGB+D, MSR Action3D or BVH files as a take",
         description="Turn existing skeleton data into a Kinect take (XML and JSON sidecar). "
-                    "MSRC-12 CSV and UTKinect text are Kinect skeletons already; a BVH clip is "
+                    "MSRC-12 CSV, UTKinect and MSR Action3D text and NTU RGB+D .skeleton files (Kinect "
+                    "v2, 25 joints mapped onto the 20) are Kinect skeletons already; a BVH clip is "
                     "posed by forward kinematics, its joints mapped to the 20 Kinect joints and "
                     "placed in front of a virtual sensor.")
     p.add_argument("source", metavar="SRC", help="the file to import")
@@ -36,7 +37,8 @@ def add_parser(subparsers, name):
                    help="BVH: the file's length unit (default: auto, judged from the skeleton's "
                         "height; cmu = CMU mocap units of 1/0.45 inch)")
     p.add_argument("--fps", type=positive_number, metavar="N",
-                   help=f"UTKinect: frames per second (default {utkinect.DEFAULT_FPS:g}); "
+                   help=f"UTKinect: frames per second (default {utkinect.DEFAULT_FPS:g}); MSR Action3D "
+                        f"(default {msr_action3d.DEFAULT_FPS:g}); "
                         f"BVH: overrides the file's Frame Time")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
     return p
@@ -69,6 +71,10 @@ def import_file(source: Path, fmt: str, args: argparse.Namespace) -> Take:
         return msrc12.read_msrc12(source)
     if fmt == "utkinect":
         return utkinect.read_utkinect(source, fps=args.fps or utkinect.DEFAULT_FPS)
+    if fmt == "ntu":
+        return ntu_skeleton.read_ntu_skeleton(source)
+    if fmt == "msr-action3d":
+        return msr_action3d.read_msr_action3d(source, fps=args.fps or msr_action3d.DEFAULT_FPS)
     options = {"units": args.units or "auto", "fps": args.fps}
     if args.distance is not None:
         options["distance"] = args.distance
@@ -86,9 +92,10 @@ def _check_options(args: argparse.Namespace, fmt: str) -> None:
         if given:
             raise InputError(f"{', '.join(given)} appl{'ies' if len(given) == 1 else 'y'} to BVH "
                              f"input only; this is {fmt}", args.source,
-                             hint="MSRC-12 and UTKinect skeletons are in camera space already")
-    if fmt == "msrc12" and args.fps is not None:
-        raise InputError("--fps does not apply to MSRC-12: its rows carry their own times",
+                             hint="only BVH needs placing: the other formats are in camera space already")
+    if fmt in ("msrc12", "ntu") and args.fps is not None:
+        raise InputError(f"--fps does not apply to {fmt}: "
+                         + ("its rows carry their own times" if fmt == "msrc12" else "NTU RGB+D is 30 fps"),
                          args.source)
 
 
@@ -107,6 +114,12 @@ def _details(take: Take, fmt: str) -> str:
                 f"sensor {meta['placement']['sensor_height_m']:g} m above the floor")
     parts = [f"{meta['leading_empty_frames_dropped']} leading frame(s) without a skeleton dropped",
              f"{meta['empty_frames']} frame(s) without a skeleton kept as NotTracked"]
+    if fmt == "ntu":
+        parts.append(f"Kinect v2 joints without a v1 joint dropped: {', '.join(meta['kinect_v2_joints_dropped'])}")
+        if meta["bodies"] > 1:
+            parts.append(f"{meta['bodies']} bodies, the one seen longest kept (id {meta['body_id']})")
+    if fmt == "msr-action3d":
+        parts.append(f"{meta['coordinates']} coordinates{' (detected)' if meta['coordinates_detected'] else ''}")
     if fmt == "utkinect" and meta["repeated_frames_dropped"]:
         parts.append(f"{meta['repeated_frames_dropped']} repeated frame index(es) dropped")
     return ", ".join(parts)

@@ -13,12 +13,13 @@ import os
 from ..errors import InputError
 from . import msrc12, utkinect
 
-FORMATS = ("msrc12", "utkinect", "bvh", "kinect-xml")
+FORMATS = ("msrc12", "utkinect", "ntu", "msr-action3d", "bvh", "kinect-xml")
 _SNIFF_BYTES = 64 * 1024
 _SNIFF_LINES = 5
 _SUPPORTED = (f"supported: BVH (begins with HIERARCHY), Kinect XML takes, MSRC-12 CSV "
               f"({msrc12.COLUMNS} numbers a line), UTKinect text ({utkinect.COLUMNS} numbers a "
-              f"line); name the format with --format if it is one of these")
+              f"line), NTU RGB+D .skeleton (Kinect v2), MSR Action3D-style text (x y z [c], "
+              f"20 lines a frame); name the format with --format if it is one of these")
 
 
 def detect_format(path: str | os.PathLike) -> str:
@@ -53,6 +54,14 @@ def detect_format_of_text(head: str, path: str | os.PathLike | None = None,
     lines = [line for line in text.splitlines() if line.strip()]
     if not complete and len(lines) > 1:
         lines = lines[:-1]  # the sniffed head may end mid-line
+    words = [line.split() for line in lines[:_SNIFF_LINES]]
+    if all(all(_is_number(w) for w in row) for row in words):
+        # NTU: a frame count, a body count, then a 10-value body line (or the next count).
+        if len(words) >= 3 and len(words[0]) == 1 and len(words[1]) == 1 and len(words[2]) in (1, 10):
+            return "ntu"
+        rows = words[1:] if words and len(words[0]) == 2 else words
+        if rows and {len(row) for row in rows} in ({3}, {4}):
+            return "msr-action3d"
     widths = set()
     for line in lines[:_SNIFF_LINES]:
         words = line.split()
