@@ -19,6 +19,7 @@ COMMANDS = {
     "demo": "demo",
     "import": "import_",
     "convert": "convert",
+    "maya-script": "maya_script",
     "info": "info",
     "repair": "repair",
     "devices": "devices",
