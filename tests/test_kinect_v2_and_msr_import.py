@@ -11,7 +11,7 @@ from hypothesis import given, settings, strategies as st
 
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import detect, kinect_xml, msr_action3d, ntu_skeleton
-from kiosk_mocap.skeleton import JOINT_INDEX, JOINT_NAMES, Take, TrackingState
+from kiosk_mocap.skeleton import JOINT_INDEX, Take, TrackingState
 
 J = JOINT_INDEX
 
