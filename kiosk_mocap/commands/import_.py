@@ -94,8 +94,8 @@ def _check_options(args: argparse.Namespace, fmt: str) -> None:
                              f"input only; this is {fmt}", args.source,
                              hint="only BVH needs placing: the other formats are in camera space already")
     if fmt in ("msrc12", "ntu") and args.fps is not None:
-        raise InputError(f"--fps does not apply to {fmt}: "
-                         + ("its rows carry their own times" if fmt == "msrc12" else "NTU RGB+D is 30 fps"),
+        raise InputError("--fps does not apply to " + ("MSRC-12: its rows carry their own times"
+                                                      if fmt == "msrc12" else "NTU RGB+D: it is 30 fps"),
                          args.source)
 
 

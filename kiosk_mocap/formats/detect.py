@@ -59,8 +59,14 @@ def detect_format_of_text(head: str, path: str | os.PathLike | None = None,
         # NTU: a frame count, a body count, then a 10-value body line (or the next count).
         if len(words) >= 3 and len(words[0]) == 1 and len(words[1]) == 1 and len(words[2]) in (1, 10):
             return "ntu"
-        rows = words[1:] if words and len(words[0]) == 2 else words
-        if rows and {len(row) for row in rows} in ({3}, {4}):
+        # MSR Action3D: "FRAMES 20" first, or (with no header) 20 lines of x y z [c] a frame:
+        # the whole file a multiple of 20 such lines, or a long file's head of 4-number lines.
+        if len(words) >= 2 and len(words[0]) == 2 and words[0][1] == "20" and len(words[1]) in (3, 4):
+            return "msr-action3d"
+        widths_seen = {len(row) for row in words}
+        if (complete and widths_seen in ({3}, {4}) and len(lines) % 20 == 0
+                and all(len(line.split()) == len(words[0]) for line in lines)) \
+                or (not complete and widths_seen == {4}):
             return "msr-action3d"
     widths = set()
     for line in lines[:_SNIFF_LINES]:
