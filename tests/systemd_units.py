@@ -3,8 +3,10 @@ on machines where systemd is not PID 1."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
+import signal
 import subprocess
 import uuid
 from pathlib import Path
@@ -83,26 +85,34 @@ class UnitProcess:
         self.process: subprocess.Popen | None = None
 
     def start(self) -> "UnitProcess":
+        # A session of its own stands in for the unit's cgroup: stop and close reach every
+        # process the service started (the worker's job processes), as KillMode=control-group.
         self.process = subprocess.Popen(self.command, env=self.env, cwd=self.cwd, umask=self.umask,
-                                        stdin=subprocess.DEVNULL, stdout=self.log, stderr=self.log)
+                                        stdin=subprocess.DEVNULL, stdout=self.log, stderr=self.log,
+                                        start_new_session=True)
         return self
 
+    def _signal_all(self, signum: int) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.process.pid, signum)
+
     def stop(self, timeout_s: float) -> int:
-        """SIGTERM, as `systemctl stop` sends; SIGKILL after `timeout_s` (TimeoutStopSec)."""
+        """SIGTERM to every process, as `systemctl stop` sends; SIGKILL after `timeout_s`
+        (TimeoutStopSec)."""
         assert self.process is not None
-        if self.process.poll() is None:
-            self.process.terminate()
+        self._signal_all(signal.SIGTERM)
         try:
             return self.process.wait(timeout_s)
         except subprocess.TimeoutExpired:
-            self.process.kill()
+            self._signal_all(signal.SIGKILL)
             self.process.wait(10)
             raise
 
     def close(self) -> None:
-        if self.process is not None and self.process.poll() is None:
-            self.process.kill()
-            self.process.wait(10)
+        if self.process is not None:
+            self._signal_all(signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.process.wait(10)
         self.log.close()
 
     def output(self) -> str:

@@ -148,7 +148,13 @@ def test_the_worker_comes_up_and_beats(installed):
             env.setenv("STATE_DIRECTORY", worker.env["STATE_DIRECTORY"])
             alive = check_worker(Context.load(config))
         assert alive.status == "ok", alive
-        assert worker.stop(float(worker.keys["TimeoutStopSec"][0])) == 0
+        # killed as by the OOM killer: its last beat is fresh, but its process is gone
+        worker.process.kill()
+        worker.process.wait(10)
+        with pytest.MonkeyPatch.context() as env:
+            env.setenv("STATE_DIRECTORY", worker.env["STATE_DIRECTORY"])
+            gone = check_worker(Context.load(config))
+        assert gone.status == "fail" and "no worker alive" in gone.message, gone
     finally:
         worker.close()
 

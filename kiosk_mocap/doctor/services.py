@@ -106,7 +106,8 @@ def check_worker(context: Context) -> Check:
         return Check("worker", FAIL, f"cannot read the workers' heartbeats: {redact(str(exc))}",
                      "read `journalctl -u kiosk-mocap-worker`")
     now = time.time()
-    alive = [b for b in beats if now - b.get("at", 0) <= STALE_S]
+    # `alive` also knows a worker killed on this machine within STALE_S; older queues lack it.
+    alive = [b for b in beats if b.get("alive", now - b.get("at", 0) <= STALE_S)]
     if alive:
         newest = alive[0]
         return Check("worker", OK, f"{len(alive)} worker(s) alive; newest heartbeat "
