@@ -38,6 +38,11 @@ COMMANDS = {
     "serve": "serve",
     "ctl": "ctl",
     "doctor": "doctor",
+    "worker": "worker",
+    "jobs": "jobs",
+    "enqueue": "enqueue",
+    "batch": "batch",
+    "verify-outputs": "verify_outputs",
 }
 
 

@@ -1,0 +1,97 @@
+"""kiosk-mocap worker: run queued jobs (convert, report, fill, interpolate) and publish them."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import socket
+import threading
+import time
+
+from ..jobs import queue as job_queue
+from ..jobs.commandline import add_common, open_jobs
+from ..jobs.plan import Jobs
+from ..jobs.queue import describe_url
+from ..jobs.reconcile import reconcile
+from ..jobs.runner import run_job
+from .arguments import positive_number, whole_number
+
+log = logging.getLogger("kiosk_mocap.worker")
+HEARTBEAT_S = 10.0
+
+
+def add_parser(subparsers, name):
+    p = subparsers.add_parser(
+        name, help="run queued jobs and publish their outputs into the shared folder",
+        description="Take jobs from the queue (SQLite under the state folder, or Redis from "
+                    "[queue] url) and run them, --concurrency at a time, each in its own "
+                    "process. On start and every --reconcile-every seconds the reconciler "
+                    "queues again what a killed worker lost and what the spool lacks. Stop with "
+                    "SIGINT (finishes the running jobs) or SIGTERM (stops at once; the jobs run "
+                    "again later).")
+    p.add_argument("--concurrency", type=whole_number(1, 64), default=1, metavar="N",
+                   help="jobs run at once (default 1: a kiosk keeps a core for capture)")
+    p.add_argument("--reconcile-every", type=positive_number, default=300.0, metavar="SECONDS",
+                   help="how often the reconciler runs (default 300)")
+    p.add_argument("--no-reconcile", dest="reconcile", action="store_false",
+                   help="do not run the reconciler (another worker on this queue does)")
+    add_common(p, logs=True)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    jobs = open_jobs(args)
+    # The consumer forks the job processes from its own queue; this process's threads (heartbeat,
+    # reconciler) use a second connection, so no SQLite handle is ever shared across a fork.
+    monitor = Jobs.open(jobs.config, jobs.spool.root)
+    monitor.spool = jobs.spool
+    job_queue._handler = lambda job_id: run_job(jobs, job_id)
+    name = f"{socket.gethostname()}:{os.getpid()}"
+    log.info("worker %s: spool %s, outputs %s, queue %s, %d at once", name, jobs.spool.root,
+             jobs.spool.outputs, describe_url(jobs.queue.url) or "SQLite", args.concurrency)
+    stop = threading.Event()
+    info = {"name": name, "host": socket.gethostname(), "pid": os.getpid(),
+            "concurrency": args.concurrency, "spool": str(jobs.spool.root), "started": time.time()}
+    monitor.queue.beat_worker(info)
+    if args.reconcile:
+        _reconcile(monitor)
+    threads = [threading.Thread(target=_every, args=(HEARTBEAT_S, stop, lambda: monitor.queue.beat_worker(info)),
+                                daemon=True)]
+    if args.reconcile:
+        threads.append(threading.Thread(target=_every, args=(args.reconcile_every, stop,
+                                                             lambda: _reconcile(monitor)), daemon=True))
+    for thread in threads:
+        thread.start()
+    consumer = jobs.queue.huey.create_consumer(workers=args.concurrency, worker_type="process",
+                                               periodic=False, initial_delay=0.05, max_delay=1.0)
+    try:
+        consumer.run()
+    finally:
+        stop.set()
+        try:
+            monitor.queue.forget_worker(name)
+        except Exception:
+            pass
+    return 0
+
+
+def _reconcile(jobs: Jobs) -> None:
+    try:
+        found = reconcile(jobs)
+    except Exception:
+        log.exception("the reconciler failed; it runs again later")
+        return
+    if found:
+        log.info("reconciler: %d queued again from a worker that is gone, %d resent, %d missing outputs queued",
+                 len(found.requeued), len(found.resent), len(found.missing))
+    for problem in found.problems:
+        log.warning("reconciler: %s", problem)
+
+
+def _every(seconds: float, stop: threading.Event, action) -> None:
+    while not stop.wait(seconds):
+        try:
+            action()
+        except Exception as exc:
+            log.warning("%s", exc)

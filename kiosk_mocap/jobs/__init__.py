@@ -1,0 +1,21 @@
+"""The job queue: every finished take converted and published into the shared folder, exactly once.
+
+huey (SQLite by default, Redis for many kiosks) carries the messages; a ledger in the same
+storage, results keyed by the take's fingerprint and the job's settings, atomic publishing and a
+reconciler make the results exactly-once on an at-least-once queue (see docs/jobs.md).
+
+For the capture service: `take_finished(config, spool, take_xml)` queues the configured kinds
+for a finished take; `jobs_for_takes(config, spool)` gives each take's job states.
+"""
+
+from .plan import Jobs, jobs_for_takes, take_finished
+from .queue import STALE_S
+
+
+def worker_heartbeats(config, spool=None) -> list[dict]:
+    """The workers' last heartbeats, newest first (`at` is a Unix time; a worker whose beat is
+    older than STALE_S seconds is gone): for `doctor`."""
+    return Jobs.open(config, spool).queue.workers()
+
+
+__all__ = ["Jobs", "STALE_S", "jobs_for_takes", "take_finished", "worker_heartbeats"]
