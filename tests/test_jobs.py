@@ -333,12 +333,9 @@ def test_a_full_disk_while_publishing_leaves_the_old_outputs_intact(spool, tmp_p
     try:
         config = tmp_path / "share.toml"
         config.write_text(f'[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik", "thesis"]\n'
-                          f'[paths]\nshared = "{shared}"\n' if _has_paths_section() else
-                          '[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik", "thesis"]\n')
-        os.environ["KIOSK_MOCAP_CONFIG"] = str(config)
-        jobs = Jobs.open(spool=spool)
-        if jobs.spool.shared != shared:
-            jobs.spool.shared = shared        # until the config's [paths] shared lands
+                          f'[paths]\nshared = "{shared}"\n')
+        jobs = Jobs.open(spool=spool, config_path=config)
+        assert jobs.spool.outputs == shared / "outputs"
         take = write_take(spool, "T0001", 3.0)
         run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
         folder = shared / "outputs" / DAY / "T0001"
@@ -368,11 +365,3 @@ def test_a_full_disk_while_publishing_leaves_the_old_outputs_intact(spool, tmp_p
         assert json.loads((folder / MANIFEST).read_text())["take"]["xml_sha256"] == sha(take)
     finally:
         subprocess.run(["umount", "-l", str(shared)])
-
-
-def _has_paths_section() -> bool:
-    try:
-        from kiosk_mocap.config import PathsConfig  # noqa: F401
-    except ImportError:
-        return False
-    return True

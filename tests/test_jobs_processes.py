@@ -112,8 +112,9 @@ def test_a_worker_killed_mid_job_loses_nothing_and_the_result_is_published_once(
     first = workers.start(spool)
     wait_for(lambda: ledger(env, spool)[job_id]["state"] == "running", 30, "the job to start")
     workers.kill(first)                     # SIGKILL to the worker and its job process
-    record = ledger(env, spool)[job_id]
-    assert record["state"] == "running (worker gone)"
+    # The job process dies with its worker (the kernel may take a moment to finish it off).
+    wait_for(lambda: ledger(env, spool)[job_id]["state"] == "running (worker gone)", 10,
+             "the job's process to be gone")
     assert published(spool, "T0001") is None
     # The huey message went with the consumer: without the reconciler nothing would run it.
     workers.start(spool)
@@ -133,21 +134,25 @@ def test_a_worker_killed_mid_job_loses_nothing_and_the_result_is_published_once(
 
 def test_two_workers_racing_on_the_same_job_publish_one_result(setup, tmp_path):
     spool, env, workers = setup
-    take = write_take(spool, "T0001", 15.0)
-    job_id = kiosk(env, "enqueue", "convert", take, "--spool", spool).stdout.split()[-1]
-    # The same job's message a second time, as a reconciler that thought it lost would send it.
+    take = write_take(spool, "T0001", 30.0)
+    workers.start(spool, "--no-reconcile")
+    workers.start(spool, "--no-reconcile")
+    wait_for(lambda: all("1 at once" in workers.log(i) for i in range(2)), 30, "both workers")
+    # The job's message twice, as a reconciler that thought it lost would send it again: each
+    # idle worker takes one, and both run the same job at once.
     script = textwrap.dedent(f"""
-        from kiosk_mocap.jobs.plan import Jobs
+        from kiosk_mocap.jobs.plan import Jobs, plan, submit
         jobs = Jobs.open(spool={str(spool)!r})
-        jobs.queue.send(jobs.queue.get({job_id!r}))
+        job_id = submit(jobs, plan(jobs, "convert", [jobs.spool.ref({str(take)!r})]))
+        jobs.queue.send(jobs.queue.get(job_id))
+        print(job_id)
     """)
-    assert subprocess.run([sys.executable, "-c", script], env=env).returncode == 0
-    workers.start(spool, "--no-reconcile")
-    workers.start(spool, "--no-reconcile")
-    wait_for(lambda: published(spool, "T0001"), 60, "the take published")
-    wait_for(lambda: all("executed in" in workers.log(i) for i in range(2)), 60, "both runs to end")
-    runs = sum(workers.log(i).count("Executing") for i in range(2))
-    assert runs == 2
+    sent = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True)
+    assert sent.returncode == 0, sent.stderr
+    job_id = sent.stdout.strip()
+    wait_for(lambda: sum(workers.log(i).count(f"job {job_id} done") for i in range(2)) == 2, 60,
+             "both runs")
+    assert [workers.log(i).count(f"job {job_id} started") for i in range(2)] == [1, 1]
     folder = spool / "outputs" / DAY / "T0001"
     assert (folder / "T0001.humanik.bvh").read_bytes() == expected_bvh(take, "humanik", tmp_path)
     assert len(list((spool / "outputs" / RESULTS).glob("*/*"))) == 1

@@ -41,6 +41,7 @@ def run_job(jobs: Jobs, job_id: str, worker: Worker | None = None) -> dict | Non
                   started_at=time.time())
     jobs.queue.save(record)
     jobs.queue.beat_job(job_id, worker)
+    log.info("job %s started (attempt %d)", job_id, record["attempts"])
     stop = threading.Event()
     beating = threading.Thread(target=_beat, args=(jobs, job_id, worker, stop), daemon=True)
     beating.start()
