@@ -90,6 +90,14 @@ class _Progress:
                                 TimeRemainingColumn(), transient=False)
             self.task = self.bar.add_task("batch", total=total_takes, fps="-")
             self.bar.start()
+            # Records go above the bar (through rich's stand-in for stderr), and a job's own
+            # started/done lines are left to the bar.
+            self.handlers = [h for h in logging.getLogger().handlers
+                             if isinstance(h, logging.StreamHandler) and h.stream is sys.__stderr__]
+            for handler in self.handlers:
+                handler.setStream(sys.stderr)
+            self.jobs_level = logging.getLogger("kiosk_mocap.jobs").level
+            logging.getLogger("kiosk_mocap.jobs").setLevel(logging.WARNING)
 
     def advance(self, frames: int) -> None:
         self.takes += 1
@@ -107,6 +115,9 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.stop()
+            for handler in self.handlers:
+                handler.setStream(sys.__stderr__)
+            logging.getLogger("kiosk_mocap.jobs").setLevel(self.jobs_level)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ import time
 from ..errors import InputError
 from ..jobs.commandline import add_common, open_jobs
 from ..jobs.plan import live_state, submit
-from ..jobs.queue import STALE_S, describe_url
+from ..jobs.queue import describe_url
 
 
 def add_parser(subparsers, name):
@@ -60,7 +60,7 @@ def _list(jobs, as_json: bool) -> int:
     records = jobs.queue.records()
     beats = jobs.queue.job_beats()
     now = time.time()
-    workers = [w for w in jobs.queue.workers() if now - w["at"] < STALE_S]
+    workers = jobs.queue.workers(alive_only=True)
     for record in records:
         record["state"] = live_state(jobs, record, beats)
     if as_json:

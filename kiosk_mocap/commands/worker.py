@@ -51,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     log.info("worker %s: spool %s, outputs %s, queue %s, %d at once", name, jobs.spool.root,
              jobs.spool.outputs, describe_url(jobs.queue.url) or "SQLite", args.concurrency)
     stop = threading.Event()
-    info = {"name": name, "host": socket.gethostname(), "pid": os.getpid(),
+    me = job_queue.Worker.me()
+    info = {"name": name, "host": me.host, "boot": me.boot, "pid": me.pid,
             "concurrency": args.concurrency, "spool": str(jobs.spool.root), "started": time.time()}
     monitor.queue.beat_worker(info)
     if args.reconcile:

@@ -9,13 +9,14 @@ for a finished take; `jobs_for_takes(config, spool)` gives each take's job state
 """
 
 from .plan import Jobs, jobs_for_takes, take_finished
-from .queue import STALE_S
+from .queue import STALE_S, beat_is_stale
 
 
 def worker_heartbeats(config, spool=None) -> list[dict]:
-    """The workers' last heartbeats, newest first (`at` is a Unix time; a worker whose beat is
-    older than STALE_S seconds is gone): for `doctor`."""
-    return Jobs.open(config, spool).queue.workers()
+    """The workers' last heartbeats, newest first, for `doctor`: name, host, pid, concurrency,
+    spool, `at` (Unix time of the beat, written every 10 s) and `alive` (False when its process
+    is gone on this machine, or its beat is older than STALE_S seconds)."""
+    return [{**w, "alive": not beat_is_stale(w)} for w in Jobs.open(config, spool).queue.workers()]
 
 
 __all__ = ["Jobs", "STALE_S", "jobs_for_takes", "take_finished", "worker_heartbeats"]

@@ -194,9 +194,11 @@ class JobQueue:
     def forget_worker(self, name: str) -> None:
         self._guard(lambda: self.storage.delete_data(WORKER_BEAT + name))
 
-    def workers(self) -> list[dict]:
-        """The workers' heartbeats (newest first): name, host, pid, concurrency, spool, at."""
-        return sorted(self._items(WORKER_BEAT), key=lambda w: -w["at"])
+    def workers(self, alive_only: bool = False) -> list[dict]:
+        """The workers' heartbeats (newest first): name, host, boot, pid, concurrency, spool, at;
+        with `alive_only`, those of workers that are not known to be gone."""
+        beats = sorted(self._items(WORKER_BEAT), key=lambda w: -w["at"])
+        return [w for w in beats if not beat_is_stale(w)] if alive_only else beats
 
 
 def beat_is_stale(beat: dict | None, now: float | None = None) -> bool:
