@@ -1,0 +1,55 @@
+"""From the sensor to the shared folder: the capture service records a take, hands it to the
+queue through its hook, a worker converts it and publishes it, and the service's `takes` reply
+shows the job done. Real processes: `serve` on a prerendered scene, `ctl`, `worker`."""
+
+import json
+
+import pytest
+
+from capture_helpers import PrimedCtl, Service, scene, wait_for as wait_for_event
+
+from jobs_support import Workers, environment, kiosk, wait_for
+
+
+def tracked_well(event) -> bool:
+    return event["event"] == "state" and event["state"] == "ready" \
+        and event["counts"]["tracked"] >= 10
+
+
+def test_a_recorded_take_is_queued_converted_and_published(tmp_path, monkeypatch):
+    config = tmp_path / "config.toml"
+    config.write_text('[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik"]\n')
+    env = environment(tmp_path, config)
+    for name in ("XDG_STATE_HOME", "KIOSK_MOCAP_CONFIG", "HOME"):
+        monkeypatch.setenv(name, env[name])
+    spool = tmp_path / "spool"
+    spool.mkdir()
+    service = Service(spool, f"replay:{scene()}")
+    workers = Workers(env, tmp_path)
+    try:
+        service.wait_streaming()
+        workers.start(spool)
+        take_id = None
+        for _ in range(4):
+            command = PrimedCtl(service.socket, "record", "--countdown", "0", "--duration", "1.5")
+            with service.client.subscribe(hz=30) as events:
+                wait_for_event(events, tracked_well, what="a tracked person")
+                done = command.go()
+            if "nobody is tracked" not in done.stderr:
+                assert done.returncode == 0, done.stderr + service.text()
+                take_id = done.stdout.split()[0]
+                break
+        assert take_id, service.text()
+        manifest = wait_for(lambda: next(iter(spool.glob(f"outputs/*/{take_id}/manifest.json")), None),
+                            60, "the take's outputs")
+        files = [f["path"] for f in json.loads(manifest.read_text())["files"]]
+        assert files == [f"{take_id}.humanik.bvh"]
+        assert f"take {take_id} queued" in service.text()
+        row = wait_for(lambda: next((t for t in service.client.takes() if t["id"] == take_id
+                                     and t["jobs"].get("convert") == "done"), None),
+                       20, "the takes reply to show the job done")
+        assert manifest.parent.parent.name == row["date"]
+        assert kiosk(env, "verify-outputs", manifest.parent).returncode == 0
+    finally:
+        workers.stop_all()
+        assert service.stop() == 0, service.text()
