@@ -365,3 +365,20 @@ def test_a_full_disk_while_publishing_leaves_the_old_outputs_intact(spool, tmp_p
         assert json.loads((folder / MANIFEST).read_text())["take"]["xml_sha256"] == sha(take)
     finally:
         subprocess.run(["umount", "-l", str(shared)])
+
+
+def test_convert_writes_every_configured_format(spool, tmp_path):
+    config = tmp_path / "formats.toml"
+    config.write_text('[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik"]\nformats = ["bvh", "glb", "ma"]\n')
+    take = write_take(spool, "T0001", 3.0)
+    jobs = Jobs.open(spool=spool, config_path=config)
+    submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0])
+    run_all(jobs)
+    folder = spool / "outputs" / DAY / "T0001"
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "T0001.humanik.bvh", "T0001.humanik.glb", "T0001.humanik.ma", MANIFEST]
+    assert (folder / "T0001.humanik.glb").read_bytes()[:4] == b"glTF"
+    assert "requires maya" in (folder / "T0001.humanik.ma").read_text()[:2000]
+    import pygltflib
+    gltf = pygltflib.GLTF2().load_binary(str(folder / "T0001.humanik.glb"))
+    assert gltf.animations and "Hips" in {node.name for node in gltf.nodes}

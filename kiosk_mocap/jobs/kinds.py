@@ -44,15 +44,18 @@ def _options(options: dict, allowed: set[str], kind: str) -> None:
                          hint=f"{kind} takes {', '.join(sorted(allowed)) or 'no settings'}")
 
 
-# ---- convert: BVH (and, once issue 21's writers land, the other formats) per profile ----
+# ---- convert: BVH, and glTF, Maya ASCII, FBX (the handoff formats), per profile ----
 
-def _write_bvh(take: Take, path: Path, profile: str, units: str, source: str) -> None:
-    from ..convert import convert_take
-    convert_take(take, path, profile=profile, units=units, source=source)
+def _write(fmt: str):
+    def write(take: Take, path: Path, profile: str, units: str, source: str) -> None:
+        from ..handoff import write_output
+        write_output(take, path, fmt, profile=profile, units=units, source=source)
+    return write
 
 
-# format -> writer(take, path, profile, units, source); a new file format is one entry here.
-FORMATS: dict[str, Callable[[Take, Path, str, str, str], None]] = {"bvh": _write_bvh}
+# [jobs] formats -> writer(take, path, profile, units, source); a new file format is one entry.
+FORMATS: dict[str, Callable[[Take, Path, str, str, str], None]] = {
+    fmt: _write(fmt) for fmt in ("bvh", "glb", "ma", "fbx")}
 
 
 def _convert_settings(config, options: dict) -> dict:
@@ -74,13 +77,14 @@ def _convert_settings(config, options: dict) -> dict:
 
 
 def _convert(takes: list[Path], take_id: str, settings: dict, folder: Path) -> None:
+    from ..handoff import default_extension
     take = _read(takes[0])
     for profile in settings["profiles"]:
         for fmt in settings["formats"]:
             # convert_take fills the positions it is given in place: each file from a fresh copy.
             copy = Take(take.times, take.positions.copy(), take.states.copy(), dict(take.meta))
-            FORMATS[fmt](copy, folder / f"{take_id}.{profile}.{fmt}", profile, settings["units"],
-                         str(takes[0]))
+            FORMATS[fmt](copy, folder / f"{take_id}.{profile}{default_extension(fmt)}", profile,
+                         settings["units"], str(takes[0]))
 
 
 # ---- report: the text of `kiosk-mocap report`, its figures as JSON, and a PNG plot ----
@@ -152,7 +156,8 @@ def _interpolate(takes: list[Path], take_id: str, settings: dict, folder: Path) 
 
 
 KINDS: dict[str, Kind] = {k.name: k for k in (
-    Kind("convert", 1, "BVH in every configured profile", _convert_settings, _convert),
+    Kind("convert", 1, "BVH (and glTF, Maya ASCII, FBX: [jobs] formats) in every configured "
+         "profile", _convert_settings, _convert),
     Kind("report", 1, "the quality report: text, JSON and a PNG plot", _report_settings, _report),
     Kind("fill", 1, "the take with short gaps filled (TAKE.filled.xml)", _fill_settings, _fill),
     Kind("interpolate", 1, "two or more takes joined into a new take, then converted",
