@@ -99,6 +99,20 @@ class Service:
         self.proc.wait()
 
 
+def tracked_well(event) -> bool:
+    """A state event with a person tracked in most of their joints."""
+    return event["event"] == "state" and event["state"] == "ready" \
+        and event["counts"]["tracked"] >= 10
+
+
+def start_recording(client, events) -> dict:
+    """Record (no countdown) once a person is tracked; the event with 20 frames in the take."""
+    wait_for(events, tracked_well, what="a tracked person")
+    client.record(countdown_s=0)
+    return wait_for(events, lambda e: e["event"] == "state" and e["state"] == "recording"
+                    and e["take"]["frames"] >= 20, what="20 recorded frames")
+
+
 def wait_for(subscription, predicate, timeout_s: float = 60.0, what: str = "an event"):
     """The first event for which predicate(event) is true."""
     deadline = time.monotonic() + timeout_s

@@ -13,7 +13,8 @@ import time
 
 import pytest
 
-from capture_helpers import Service, scene, short_socket_dir, wait_for
+from capture_helpers import (Service, scene, short_socket_dir, start_recording, tracked_well,
+                             wait_for)
 
 from kiosk_mocap.capture.client import CaptureClient, ServiceError
 from kiosk_mocap.capture.service import CaptureService
@@ -21,18 +22,6 @@ from kiosk_mocap.capture.settings import CaptureSettings
 from kiosk_mocap.formats import sidecar
 from kiosk_mocap.formats.kinect_xml import read_take
 from kiosk_mocap.sensor.select import SensorSpec, choose_sensor
-
-
-def tracked_well(event) -> bool:
-    return event["event"] == "state" and event["state"] == "ready" \
-        and event["counts"]["tracked"] >= 10
-
-
-def start_recording(client, events) -> dict:
-    wait_for(events, tracked_well, what="a tracked person")
-    client.record(countdown_s=0)
-    return wait_for(events, lambda e: e["event"] == "state" and e["state"] == "recording"
-                    and e["take"]["frames"] >= 20, what="20 recorded frames")
 
 
 class Notifications:

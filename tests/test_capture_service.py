@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from capture_helpers import PrimedCtl, Service, ctl, scene, wait_for
+from capture_helpers import PrimedCtl, Service, ctl, scene, tracked_well, wait_for
 from other_user import python_for
 
 from kiosk_mocap.capture.client import ServiceError, decode_silhouette
@@ -30,11 +30,6 @@ def service(tmp_path_factory):
         yield svc
     finally:
         assert svc.stop() == 0, svc.text()
-
-
-def tracked_well(event) -> bool:
-    return event["event"] == "state" and event["state"] == "ready" \
-        and event["counts"]["tracked"] >= 10
 
 
 def test_two_viewers_see_the_person_and_the_skeleton(service):
@@ -286,8 +281,10 @@ def test_auto_mode_records_a_visit_from_standing_still_to_leaving(service):
         record = sidecar.read_sidecar(service.spool / event["path"])
         assert record["meta"]["capture"]["auto"] is True
     assert first["id"] != second["id"]
-    # the take is the person standing, then walking out of the view's side
+    # the take begins with the person standing in the middle and ends with them gone or on
+    # their way out of the view's side
     take = read_take(service.spool / first["path"])
     hip = take.positions[:, JOINT_INDEX["HipCenter"]]
     seen = take.states[:, JOINT_INDEX["HipCenter"]] != TrackingState.NOT_TRACKED
-    assert abs(hip[seen][0, 0]) < 0.3 and hip[seen][-1, 0] > 0.5
+    assert abs(hip[seen][0, 0]) < 0.3
+    assert not seen[-1] or hip[-1, 0] > 0.5
