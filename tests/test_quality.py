@@ -5,13 +5,14 @@ import numpy as np
 from kiosk_mocap.cli import main
 from kiosk_mocap.formats.kinect_xml import write_take
 from kiosk_mocap.formats.msrc12 import read_msrc12
-from kiosk_mocap.motion.quality import foot_contacts, jerk_rms, measure, seam_metrics
+from kiosk_mocap.motion.quality import foot_contacts, jerk_rms, measure, real_velocity_change, seam_metrics
+from kiosk_mocap.motion.rest_pose import bone_length_samples
 from kiosk_mocap.motion.transition import join_takes
 from kiosk_mocap.skeleton import JOINT_INDEX, Take, TrackingState
 
 from synthetic import rigid_take
+from realdata import DATA
 
-DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 J = JOINT_INDEX
 
 
@@ -44,7 +45,12 @@ def test_jerk_of_a_cubic_and_seam_figures_by_hand():
     seams = seam_metrics(q, np.full((20, 20), 2, np.uint8), np.arange(20) / 30.0,
                          [{"kind": "real", "first": 0, "last": 9}, {"kind": "real", "first": 10, "last": 19}])
     assert abs(seams[0]["pose_step_max_m"] - 0.05) < 1e-12          # frame 9 at 0.09, frame 10 at 0.14
-    assert abs(seams[0]["velocity_jump_mean_ms"] - 0.3) < 1e-9
+    # Steps of 1 cm, then the 5 cm pop, then none: the velocity changes by 4 cm and then 5 cm
+    # a frame (1.2 and 1.5 m/s at 30 Hz); the seam counts the larger.
+    assert abs(seams[0]["velocity_change_mean_ms"] - 1.5) < 1e-9
+    assert abs(seams[0]["velocity_change_max_ms"] - 1.5) < 1e-9
+    ranges = [{"kind": "real", "first": 0, "last": 9}, {"kind": "real", "first": 10, "last": 19}]
+    assert real_velocity_change(q, np.full((20, 20), 2, np.uint8), np.arange(20) / 30.0, ranges) < 1e-9
 
 
 def test_report_of_a_joined_real_take(tmp_path, capsys):
@@ -52,7 +58,10 @@ def test_report_of_a_joined_real_take(tmp_path, capsys):
     b = read_msrc12(DATA / "msrc12" / "P3_1_7A_p10.csv")
     joined = join_takes([a, b], ["a", "b"], method="slerp").take
     figures = measure(joined)
-    assert figures["transition_bone_change_max_m"] < 1e-9
+    synthetic = joined.meta["ranges"][1]
+    seam_lengths = bone_length_samples(joined.positions[[synthetic["first"] - 1, synthetic["last"] + 1]])
+    # bones move between their lengths at the two seams, no further
+    assert figures["transition_bone_change_max_m"] <= np.abs(np.diff(seam_lengths, axis=0)).max() + 1e-6
     assert len(figures["seams"]) == 2 and figures["synthetic_frames"] > 0
     assert figures["foot_skate"]["contacts"] > 0
     path = tmp_path / "joined.xml"
@@ -65,7 +74,8 @@ def test_report_of_a_joined_real_take(tmp_path, capsys):
     assert len(plot) == 8 and all(len(l) <= 80 for l in plot)
     assert main(["report", str(path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["transitions"][0]["max_change_m"] < 1e-4      # float32 in the XML
+    assert data["transitions"][0]["max_change_m"] <= np.abs(np.diff(seam_lengths, axis=0)).max() + 1e-4
+    assert data["real_velocity_change_p95_ms"] > 0
 
 
 def test_report_refuses_an_untracked_take(tmp_path):

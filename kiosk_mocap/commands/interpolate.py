@@ -77,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({"output": os.fspath(out), "frames": len(result.take),
                           "ranges": result.take.meta["ranges"],
                           "transition_bone_change_max_m": quality["transition_bone_change_max_m"],
-                          "seams": quality["seams"]}, indent=2))
+                          "seams": quality["seams"],
+                          "real_velocity_change_p95_ms": quality["real_velocity_change_p95_ms"]},
+                         indent=2))
         return 0
     print(f"wrote {out}: {len(result.take)} frames, {result.take.duration:.2f} s, "
           f"{len(takes)} takes joined by {args.method}")
@@ -98,8 +100,11 @@ def run(args: argparse.Namespace) -> int:
             enter, leave = seams.get(r["first"], {}), seams.get(r["last"] + 1, {})
             print(f"  {span} transition ({r['last'] - r['first'] + 1} frames, {r['duration_s']:.2f} s, "
                   f"poses {r['pose_distance_m'] * 100:.0f} cm apart): bones change by at most "
-                  f"{change * 1000:.3g} mm; velocity jump {_fmt(enter.get('velocity_jump_mean_ms'))} "
-                  f"entering, {_fmt(leave.get('velocity_jump_mean_ms'))} leaving (m/s, mean over joints)")
+                  f"{change * 1000:.3g} mm; velocity change at the seams "
+                  f"{_fmt(enter.get('velocity_change_mean_ms'))} entering, "
+                  f"{_fmt(leave.get('velocity_change_mean_ms'))} leaving")
+    print(f"  (velocity change: frame to frame across the seam, m/s, mean over joints; the real "
+          f"frames' 95th percentile is {_fmt(quality['real_velocity_change_p95_ms'])})")
     return 0
 
 

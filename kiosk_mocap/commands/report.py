@@ -20,7 +20,8 @@ def add_parser(subparsers, name):
     p = subparsers.add_parser(
         name, help="bone lengths, seams, jerk and foot skate of a take, with terminal plots",
         description="Bone-length variation (per bone, and inside transitions), the pose step "
-                    "and velocity jump at every seam of a joined take, jerk, and foot skate (cm "
+                    "and velocity change (frame to frame, across the seam) at every seam of a "
+                    "joined take against the real frames' 95th percentile, jerk, and foot skate (cm "
                     "a foot slides per floor contact). Plots joint speed and each bone's length "
                     "deviation over time, with the made-up frames marked.")
     p.add_argument("take", help="the take, TAKE.xml")
@@ -155,12 +156,14 @@ def run(args: argparse.Namespace) -> int:
     if figures["seams"]:
         print()
         print(f"{'seam at frame':<14} {'from -> to':<22} {'pose step mean/max':>20} "
-              f"{'velocity jump mean/max':>24} {'root':>6}")
+              f"{'velocity change mean/max':>26} {'root':>6}")
         for s in figures["seams"]:
             step = f"{_mm(s['pose_step_mean_m'])} / {_mm(s['pose_step_max_m'])}"
-            jump = f"{_v(s['velocity_jump_mean_ms'])} / {_v(s['velocity_jump_max_ms'])} m/s"
-            print(f"{s['frame']:<14} {s['from'] + ' -> ' + s['to']:<22} {step:>20} {jump:>24} "
-                  f"{_v(s['root_velocity_jump_ms']):>6}")
+            jump = f"{_v(s['velocity_change_mean_ms'])} / {_v(s['velocity_change_max_ms'])} m/s"
+            print(f"{s['frame']:<14} {s['from'] + ' -> ' + s['to']:<22} {step:>20} {jump:>26} "
+                  f"{_v(s['root_velocity_change_ms']):>6}")
+        print(f"velocity change: frame to frame across the seam (m/s); in the real frames its "
+              f"95th percentile is {_v(figures['real_velocity_change_p95_ms'])} m/s (mean over joints)")
     jerk = figures["jerk_rms_ms3"]
     print()
     print(f"jerk (RMS): real frames {_v(jerk['real'])} m/s^3, made-up frames {_v(jerk['synthetic'])} m/s^3")

@@ -9,10 +9,13 @@ measured; NotTracked positions are never read. Definitions:
   bone, the largest minus the smallest length over the made-up frames; the worst bone counts.
 - seam: where one range ends and the next begins, between frames k-1 and k.
   pose step: how far each joint jumps from frame k-1 to k (mean and max over the joints).
-  velocity jump: |v_after - v_before| with v_before = (p[k-1] - p[k-2]) / dt and
-  v_after = (p[k+1] - p[k]) / dt, so the step itself is not counted twice; mean and max over the
-  joints seen in all four frames, and for the root (HipCenter) alone. dt is the median frame
-  interval of the take.
+  velocity change at a frame j: |(p[j+1] - p[j]) - (p[j] - p[j-1])| / dt, the change of the
+  frame-to-frame velocity (m/s); at a seam, the larger of frames k-1 and k, the two whose
+  change holds the step across it (so a pop cannot hide): mean over the joints seen in the
+  three frames (the larger of the two frames' means), the largest joint's, and the root's
+  (HipCenter). Measured against the same figure over the real frames: its 95th percentile
+  over every real frame whose neighbours are real frames of the same range. dt is the median
+  frame interval of the take.
 - jerk: the third difference of positions over dt^3 wherever a joint was seen in four frames in
   a row; the root mean square over those samples (m/s^3), for the real and the made-up frames.
 - foot skate: a foot is on the floor while it is seen and within CONTACT_HEIGHT of the floor
@@ -96,12 +99,25 @@ def transition_bone_change(lengths: np.ndarray, seen: np.ndarray, ranges: list[d
     return out
 
 
+def velocity_changes(positions: np.ndarray, states: np.ndarray, dt: float) -> np.ndarray:
+    """(N, 20) the change of velocity at each frame, |(p[k+1] - p[k]) - (p[k] - p[k-1])| / dt
+    (m/s), NaN where the joint was not seen in all three frames (and at the first and last)."""
+    change = np.full(positions.shape[:2], np.nan)
+    if len(positions) < 3:
+        return change
+    seen = states != TrackingState.NOT_TRACKED
+    ok = seen[:-2] & seen[1:-1] & seen[2:]
+    second = np.linalg.norm(positions[2:] - 2 * positions[1:-1] + positions[:-2], axis=-1) / dt
+    change[1:-1] = np.where(ok, second, np.nan)
+    return change
+
+
 def seam_metrics(positions: np.ndarray, states: np.ndarray, times: np.ndarray,
                  ranges: list[dict]) -> list[dict]:
-    """Pose step and velocity jump at each boundary between ranges (see the module notes)."""
+    """Pose step and velocity change at each boundary between ranges (see the module notes)."""
     dt = frame_interval(times)
     seen = states != TrackingState.NOT_TRACKED
-    n = len(positions)
+    change = velocity_changes(positions, states, dt)
     out = []
     for before, after in zip(ranges[:-1], ranges[1:]):
         k = after["first"]
@@ -110,19 +126,36 @@ def seam_metrics(positions: np.ndarray, states: np.ndarray, times: np.ndarray,
         step = np.linalg.norm(positions[k] - positions[k - 1], axis=-1)[step_ok]
         entry["pose_step_mean_m"] = float(step.mean()) if step.size else None
         entry["pose_step_max_m"] = float(step.max()) if step.size else None
-        if k >= 2 and k + 1 < n:
-            ok = seen[k - 2:k + 2].all(axis=0)
-            v_before = (positions[k - 1] - positions[k - 2]) / dt
-            v_after = (positions[k + 1] - positions[k]) / dt
-            jump = np.linalg.norm(v_after - v_before, axis=-1)
-            entry["velocity_jump_mean_ms"] = float(jump[ok].mean()) if ok.any() else None
-            entry["velocity_jump_max_ms"] = float(jump[ok].max()) if ok.any() else None
-            entry["root_velocity_jump_ms"] = float(jump[0]) if ok[0] else None
+        # the two frames whose velocity change holds the step across the seam
+        around = change[k - 1:k + 1]
+        counted = ~np.isnan(around)
+        if counted.any(axis=1).all():
+            means = np.nanmean(around, axis=1)
+            entry["velocity_change_mean_ms"] = float(means.max())
+            entry["velocity_change_max_ms"] = float(np.nanmax(around))
+            entry["root_velocity_change_ms"] = float(np.nanmax(around[:, 0])) \
+                if counted[:, 0].any() else None
         else:
-            entry["velocity_jump_mean_ms"] = entry["velocity_jump_max_ms"] = None
-            entry["root_velocity_jump_ms"] = None
+            entry["velocity_change_mean_ms"] = entry["velocity_change_max_ms"] = None
+            entry["root_velocity_change_ms"] = None
         out.append(entry)
     return out
+
+
+def real_velocity_change(positions: np.ndarray, states: np.ndarray, times: np.ndarray,
+                         ranges: list[dict], percentile: float = 95.0) -> float | None:
+    """The `percentile` of the velocity change (mean over the joints seen, m/s) over the real
+    frames whose neighbours are real frames of the same range: what a seam is measured
+    against."""
+    change = velocity_changes(positions, states, frame_interval(times))
+    inside = np.zeros(len(positions), dtype=bool)
+    for r in ranges:
+        if r.get("kind") != "synthetic":
+            inside[r["first"] + 1:r["last"]] = True
+    rows = inside & ~np.isnan(change).all(axis=1)
+    if not rows.any():
+        return None
+    return float(np.percentile(np.nanmean(change[rows], axis=1), percentile))
 
 
 def jerk_rms(positions: np.ndarray, states: np.ndarray, times: np.ndarray,
@@ -200,6 +233,8 @@ def measure(take: Take) -> dict:
         "transitions": transitions,
         "transition_bone_change_max_m": max((t["max_change_m"] for t in transitions), default=None),
         "seams": seam_metrics(take.positions, take.states, take.times, ranges),
+        "real_velocity_change_p95_ms": real_velocity_change(take.positions, take.states,
+                                                            take.times, ranges),
         "jerk_rms_ms3": {"real": jerk_rms(take.positions, take.states, take.times, ~synthetic),
                          "synthetic": jerk_rms(take.positions, take.states, take.times, synthetic)
                          if synthetic.any() else None},

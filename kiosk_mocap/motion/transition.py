@@ -13,8 +13,9 @@ SIGGRAPH 2002):
   over the transition; bones shorten in between (a chord is shorter than its arc).
 - slerp (default): both sides fixed to one skeleton and solved to joint rotations
   (motion/skeletal.py); the root moves along the straight line and every joint rotation is
-  slerped with the ease weight; positions come from forward kinematics, so bone lengths do not
-  change inside the transition.
+  slerped with the ease weight; positions come from forward kinematics, then meet the real
+  frames (`meet_the_seams`): the transition starts and ends exactly on them, each bone's length
+  moving between its lengths at the two seams, at the velocity the real frames have there.
 - spline: as slerp, but the root follows a Hermite curve and every rotation a Hermite rotation
   curve (motion/hermite.py) with the velocities the motion had at both ends, so the transition
   leaves the first take and enters the next at the speed they were moving. The curves are
@@ -55,10 +56,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, Take, TrackingState
-from .hermite import ease, hermite_points, hermite_rotations, quintic_basis, relative_rotvec
+from ..skeleton import BONE_CHILD, JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, Take, TrackingState
+from .hermite import (ease, hermite_basis, hermite_points, hermite_rotations, quat_exp, quat_log,
+                      quintic_basis, relative_rotvec)
 from .rest_pose import NotEnoughData, check_take, estimate_rest_skeleton, fill_untracked
-from .rotations import slerp
+from .rotations import matrix_to_quat, normalize, quat_to_matrix, shortest_arc, slerp
 from .skeletal import level, rebuild, solve_motion, unlevel
 from .space import camera_to_character_rotation, floor_height
 
@@ -280,7 +282,69 @@ def rotation_transition(method, a_times, a_pos, a_states, b_times, b_pos, b_stat
         root = hermite_points(ra, va, rb, vb, s, duration, quintic_basis)
         quats = hermite_rotations(qa[None], wa[None], qb[None], wb[None], s[:, None], duration,
                                   quintic_basis)
-    return rebuild(root, quats, rest)
+    interval = duration / (k + 1)
+    seams = (a_pos[-2] if len(a_pos) > 1 else a_pos[-1], a_pos[-1], b_pos[0],
+             b_pos[1] if len(b_pos) > 1 else b_pos[0],
+             _frame_interval(a_times[-2:]) or interval, _frame_interval(b_times[:2]) or interval)
+    return meet_the_seams(rebuild(root, quats, rest), rebuild(ra[None], qa[None], rest)[0],
+                          rebuild(rb[None], qb[None], rest)[0], seams, s, duration)
+
+
+def _bone_vectors(pose: np.ndarray) -> np.ndarray:
+    return pose[..., BONE_CHILD, :] - pose[..., PARENTS[BONE_CHILD], :]
+
+
+def _turn(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotation vectors of the shortest arcs from directions u to v (..., 3)."""
+    return quat_log(matrix_to_quat(shortest_arc(u, v)))
+
+
+def meet_the_seams(posed: np.ndarray, posed_start: np.ndarray, posed_end: np.ndarray,
+                   seams: tuple, s: np.ndarray, duration: float) -> np.ndarray:
+    """Frames (k, 20, 3) of a rotation transition on the fixed skeleton turned into frames that
+    leave the last real pose and reach the next one exactly as they are, at the speed the
+    real frames move there.
+
+    `posed` holds the transition's frames at `s` (k,) in (0, 1), `posed_start` and `posed_end`
+    its curve at s = 0 and s = 1 (the fixed skeleton in the two seam poses), `seams` the real
+    frames (before, last) of one take and (first, after) of the next and the two takes' frame
+    intervals there, `duration` the seconds
+    from s = 0 to s = 1. The Kinect's bone lengths change from frame to frame and the solved
+    rotations cannot put three children of one joint exactly where it saw them, so each bone
+    keeps the direction the interpolated rotations give it, turned by a rotation that is the
+    shortest arc onto the seen direction at each seam and, in between, a Hermite curve (of
+    rotation vectors) that also gives the bone the turning rate it had in the real frames
+    next to the seam; the root is shifted the same way for its velocity. Each bone's length
+    moves from its length at one seam to the other's by the ease weight (never outside them).
+    """
+    before, last, first, after, dt_a, dt_b = seams
+    h00, h10, h01, h11 = hermite_basis(s)
+    step = s[0] * duration                        # seconds from s = 0 to the first frame
+    interval = duration - s[-1] * duration        # from the last frame to s = 1
+    curve = normalize(_bone_vectors(posed))
+    start, end = normalize(_bone_vectors(posed_start)), normalize(_bone_vectors(posed_end))
+    real_start, real_end = normalize(_bone_vectors(last)), normalize(_bone_vectors(first))
+    # the correction at each seam, and its rate: the real turning rate less the curve's
+    offset_start, offset_end = _turn(start, real_start), _turn(end, real_end)
+    rate_start = _turn(normalize(_bone_vectors(before)), real_start) / dt_a - \
+        _turn(start, curve[0]) / step
+    rate_end = _turn(real_end, normalize(_bone_vectors(after))) / dt_b - \
+        _turn(curve[-1], end) / interval
+    correction = (h00[:, None, None] * offset_start + h10[:, None, None] * duration * rate_start
+                  + h01[:, None, None] * offset_end + h11[:, None, None] * duration * rate_end)
+    turns = quat_to_matrix(quat_exp(correction))
+    weight = ease(s)[:, None]
+    lengths = (1.0 - weight) * np.linalg.norm(_bone_vectors(last), axis=-1) + \
+        weight * np.linalg.norm(_bone_vectors(first), axis=-1)
+    bones = np.einsum("kbij,kbj->kbi", turns, curve) * lengths[..., None]
+    root_rate_start = (last[0] - before[0]) / dt_a - (posed[0, 0] - posed_start[0]) / step
+    root_rate_end = (after[0] - first[0]) / dt_b - (posed_end[0] - posed[-1, 0]) / interval
+    out = np.empty_like(posed)
+    out[:, 0] = posed[:, 0] + duration * (h10[:, None] * root_rate_start +
+                                          h11[:, None] * root_rate_end)
+    for bone, joint in enumerate(BONE_CHILD):       # parents come before their children
+        out[:, joint] = out[:, PARENTS[joint]] + bones[:, bone]
+    return out
 
 
 def join_takes(takes: list[Take], names: list[str] | None = None, method: str = DEFAULT_METHOD,
