@@ -20,10 +20,10 @@ from kiosk_mocap.skeleton import JOINT_COUNT, PARENTS
 
 from bvh_check import expected_joints, kinect_joints_from_bvh
 from synthetic import rigid_take
+from realdata import DATA
 
 BLENDER = shutil.which("blender")
 SCRIPT = Path(__file__).parent / "blender" / "bvh_positions.py"
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 if BLENDER is None:
     if os.environ.get("KIOSK_MOCAP_REQUIRE_BLENDER"):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +10,8 @@ import pytest
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import bvh, bvh_import
 from kiosk_mocap.skeleton import BONE_CHILD, BONE_PARENT, JOINT_INDEX, JOINT_NAMES, TrackingState
+from realdata import DATA, full_set
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 CMU = DATA / "cmu"
 J = JOINT_INDEX
 WALKS = ["cmu_08_01.bvh", "cmu_08_05.bvh", "cmu_08_10.bvh"]
@@ -31,7 +30,7 @@ def _bone_lengths(positions: np.ndarray) -> np.ndarray:
 
 
 def test_every_cmu_clip_imports():
-    for path in sorted(CMU.glob("*.bvh")):
+    for path in sorted(full_set("cmu").glob("*.bvh")):
         clip = bvh.read_bvh(path)
         take = bvh_import.take_from_bvh(clip)
         assert len(take) == clip.frame_count - 1, path.name         # the T-pose frame is dropped

@@ -12,8 +12,8 @@ from scipy.spatial.transform import Rotation
 
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import bvh
+from realdata import DATA, full_set
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 CMU = DATA / "cmu"
 
 # Tabs, runs of spaces, a brace on the JOINT line, a 6-channel root in an unusual order, a joint
@@ -294,7 +294,7 @@ def test_values_of_the_wrong_width_are_refused():
 
 
 def test_every_cmu_file_reads():
-    files = sorted(CMU.glob("*.bvh"))
+    files = sorted(full_set("cmu").glob("*.bvh"))
     assert len(files) >= 20
     for path in files:
         clip = bvh.read_bvh(path)

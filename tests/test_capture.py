@@ -16,8 +16,8 @@ from kiosk_mocap.sensor.kinect import Kinect
 from kiosk_mocap.sensor.virtual import VirtualKinect, VirtualTransport
 from kiosk_mocap.skeleton import JOINT_INDEX, TrackingState
 from kiosk_mocap.tracking.tracker import Tracker
+from realdata import DATA
 
-DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 
 def test_a_capture_is_a_take_with_device_times_sensor_and_gravity(tmp_path):

@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,8 @@ from kiosk_mocap.skeleton import JOINT_INDEX, JOINT_NAMES, Take
 
 from bvh_check import kinect_joints_from_bvh
 from synthetic import rigid_take
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 J = JOINT_INDEX
 
 

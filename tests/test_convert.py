@@ -10,9 +10,9 @@ from kiosk_mocap.skeleton import BONE_CHILD, JOINT_INDEX, PARENTS, Take, Trackin
 
 from bvh_check import SCALE, expected_joints, kinect_joints_from_bvh
 from synthetic import rigid_take
+from realdata import DATA
 
 J = JOINT_INDEX
-DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 
 
 def convert(take, tmp_path, **options):

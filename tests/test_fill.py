@@ -12,8 +12,8 @@ from kiosk_mocap.motion.fill import METHODS, blank_and_fill_errors, fill_gaps, f
 from kiosk_mocap.skeleton import JOINT_INDEX, Take, TrackingState
 
 from synthetic import rigid_take
+from realdata import DATA, full_set
 
-DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 J = JOINT_INDEX
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
 
@@ -80,7 +80,7 @@ def test_every_method_but_nearest_reproduces_a_line_and_spline_follows_a_curve()
 def test_fill_error_on_real_kinect_takes(capsys):
     """The issue's figure: blank 0.3 s of a Tracked joint, fill, compare with what was there."""
     errors = {m: [] for m in METHODS}
-    files = sorted((DATA / "msrc12").glob("*.csv"))
+    files = sorted(full_set("msrc12").glob("*.csv"))
     assert len(files) >= 4
     for path in files:
         take = read_msrc12(path)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +10,8 @@ import pytest
 from kiosk_mocap import cli
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import detect
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 MSRC_FILE = DATA / "msrc12" / "P1_2_5A_p08.csv"
 BVH_FILE = DATA / "cmu" / "cmu_08_01.bvh"
 THESIS_XML = DATA / "thesis_appendix_a.xml"

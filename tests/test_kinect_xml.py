@@ -23,8 +23,8 @@ from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import kinect_xml as kx
 from kiosk_mocap.formats import sidecar
 from kiosk_mocap.skeleton import JOINT_NAMES, Take
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 THESIS = DATA / "thesis_appendix_a.xml"
 XSI = "http://www.w3.org/2001/XMLSchema-instance"
 XSD = "http://www.w3.org/2001/XMLSchema"

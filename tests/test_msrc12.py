@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from kiosk_mocap.errors import InputError
 from kiosk_mocap.formats import msrc12
 from kiosk_mocap.skeleton import JOINT_INDEX, TrackingState
+from realdata import DATA, full_set
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 MSRC = DATA / "msrc12"
 J = JOINT_INDEX
 
@@ -26,7 +24,7 @@ ROWS = {
 
 @pytest.fixture(scope="module")
 def takes():
-    return {path.stem: msrc12.read_msrc12(path) for path in sorted(MSRC.glob("*.csv"))}
+    return {path.stem: msrc12.read_msrc12(path) for path in sorted(full_set("msrc12").glob("*.csv"))}
 
 
 def test_all_twelve_recordings(takes):

@@ -13,8 +13,8 @@ from kiosk_mocap.motion.resample import resample_take
 from kiosk_mocap.skeleton import JOINT_INDEX, TrackingState
 
 from synthetic import rigid_take
+from realdata import DATA
 
-DATA = __import__("pathlib").Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
 J = JOINT_INDEX
 
 

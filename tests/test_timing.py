@@ -1,14 +1,13 @@
 """Frame rate, dropped frames and the common rate to export at, by hand and on real Kinect data."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from kiosk_mocap.motion.timing import (
     dropped_frames, measured_frame_rate, median_frame_interval, nearest_common_rate)
+from realdata import DATA
 
-MSRC12 = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "msrc12"
+MSRC12 = DATA / "msrc12"
 
 
 def msrc12_times(name: str) -> np.ndarray:

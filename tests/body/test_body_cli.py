@@ -1,7 +1,5 @@
 """kiosk-mocap render: a fakenect recording plus ground truth, or a clear error and nothing."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -9,8 +7,8 @@ from kiosk_mocap.cli import main
 from kiosk_mocap.formats.fakenect import FakenectReader
 from kiosk_mocap.formats.kinect_xml import read_take
 from kiosk_mocap.sensor.depth import intrinsics_from_calibration, raw_to_mm_table
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 WALK = DATA / "cmu" / "cmu_08_01.bvh"
 
 

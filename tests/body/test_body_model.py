@@ -1,7 +1,5 @@
 """Body model on real motion capture: parts around every joint, shape parameters, stature."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -11,8 +9,8 @@ from kiosk_mocap.body.motion import Motion, Performer, Placement, mirror_positio
 from kiosk_mocap.body.parts import JOINT_PART_LABELS, MIRROR_PART, PART_COUNT, PART_NAMES
 from kiosk_mocap.body.scene import Room, render_background, render_people
 from kiosk_mocap.skeleton import JOINT_INDEX, JOINT_NAMES, MIRROR
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 WALK = DATA / "cmu" / "cmu_08_01.bvh"
 
 

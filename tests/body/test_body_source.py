@@ -1,7 +1,5 @@
 """The performer source for the virtual Kinect: raw frames through the real driver."""
 
-from pathlib import Path
-
 import numpy as np
 
 from kiosk_mocap.body.source import DEMO_MOTION, performer_source
@@ -10,8 +8,8 @@ from kiosk_mocap.sensor.depth import raw_to_mm_table
 from kiosk_mocap.sensor.kinect import Kinect
 from kiosk_mocap.sensor.sources import RAW11, FrameSource
 from kiosk_mocap.sensor.virtual import VirtualKinect, VirtualTransport
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 
 
 def test_demo_source_frames_and_timing():

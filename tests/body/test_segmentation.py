@@ -1,7 +1,6 @@
 """Segmentation against the renderer's ground truth on noisy renders of real motion capture."""
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,9 @@ from kiosk_mocap.body.scene import KIND_BOX, Box, Room, render_background, rende
 from kiosk_mocap.body.noise import DisparityModel, KinectNoise, sense
 from kiosk_mocap.body.sequence import Sequence
 from kiosk_mocap.tracking.segmentation import Segmenter, fit_floor
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "cmu"
+DATA = DATA / "cmu"
 LEARN = 12
 
 

@@ -3,7 +3,6 @@ through the driver; and unplugging at a given time."""
 
 import itertools
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +17,8 @@ from kiosk_mocap.sensor.select import SensorSpec, choose_sensor, parse_sensor_sp
 from kiosk_mocap.sensor.sources import RenderedAhead, TestPattern
 from kiosk_mocap.sensor.transport import DeviceGone
 from kiosk_mocap.sensor.virtual import VirtualKinect, VirtualTransport
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 
 
 def test_sensor_specs():

@@ -3,7 +3,6 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,8 +10,8 @@ import pytest
 from kiosk_mocap.cli import main
 from kiosk_mocap.formats.kinect_xml import read_take
 from kiosk_mocap.tracking.model import SHIPPED, TrackerModel
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 TRAIN = DATA / "cmu" / "cmu_01_02.bvh"
 WALK = DATA / "cmu" / "cmu_08_02.bvh"
 

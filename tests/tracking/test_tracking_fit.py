@@ -1,7 +1,5 @@
 """The skeleton fit: states, bone lengths, the previous frame as prior, left/right."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -9,8 +7,8 @@ from kiosk_mocap.body.camera import kinect_intrinsics
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.skeleton import JOINT_INDEX, MIRROR, PARENTS, TrackingState
 from kiosk_mocap.tracking.fit import DERIVED, HIP_DROP, SkeletonFit
+from realdata import DATA, full_set
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
 SEEN = np.setdiff1d(np.arange(20), DERIVED)     # joints that may be reported Tracked
 
@@ -162,7 +160,7 @@ def test_hip_drop_is_the_training_motions_own():
     along the line from ShoulderCenter through Spine, per length of those two bones, median
     over the frames with the trunk within 20 degrees of upright."""
     shares = []
-    for path in sorted((DATA / "cmu").glob("cmu_01_*.bvh")):
+    for path in sorted(full_set("cmu").glob("cmu_01_*.bvh")):
         p = Motion.load(path).positions
         hc, sp, sc = (p[:, JOINT_INDEX[n]] for n in ("HipCenter", "Spine", "ShoulderCenter"))
         up = (sc - sp) / np.linalg.norm(sc - sp, axis=1, keepdims=True)

@@ -1,7 +1,5 @@
 """The last frame's skeleton as a prior on the limb pixels' parts."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,8 +10,8 @@ from kiosk_mocap.skeleton import JOINT_INDEX, JOINT_NAMES
 from kiosk_mocap.tracking.features import pixel_points
 from kiosk_mocap.tracking.prior import (BONE_END, BONE_START, FLOOR, LIMB_PARTS, SIGMA_M,
                                         predict, skeleton_prior, squared_bone_distances)
+from realdata import DATA
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 CLASSES = PART_COUNT + 1
 
 
