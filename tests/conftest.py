@@ -8,20 +8,20 @@ import pytest
 from realdata import about_missing_data, missing
 
 
-def _missing_data_is_skipped():
+def _missing_data_is_skipped(item):
     try:
         return (yield)
     except Exception as exc:
-        if about_missing_data(exc):
+        if about_missing_data(exc, getattr(item, "obj", None)):
             missing()
         raise
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_setup(item):
-    return (yield from _missing_data_is_skipped())
+    return (yield from _missing_data_is_skipped(item))
 
 
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_call(item):
-    return (yield from _missing_data_is_skipped())
+    return (yield from _missing_data_is_skipped(item))

@@ -46,10 +46,17 @@ def full_set(name: str) -> Path:
     return folder
 
 
-def about_missing_data(exc: BaseException) -> bool:
-    """Whether an error is a test reaching for a real-data file that is not there."""
+def about_missing_data(exc: BaseException, function=None) -> bool:
+    """Whether an error is a test reaching for a real-data file that is not there: the error
+    names such a file, or the test function refers to a module-level path of one (a command
+    it ran then said so and exited 2)."""
     if SHARED.is_dir():
         return False
     text = f"{exc} {getattr(exc, 'path', '')}"
     reached = isinstance(exc, OSError) or type(exc).__name__ == "InputError"
-    return reached and ("shared/data" in text or "tests/data" in text)
+    if reached and ("shared/data" in text or "tests/data" in text):
+        return True
+    code, names = getattr(function, "__code__", None), getattr(function, "__globals__", {})
+    referred = [names.get(name) for name in (code.co_names if code else ())]
+    return any(isinstance(path, Path) and SUBSET in path.parents and not path.exists()
+               for path in referred)
