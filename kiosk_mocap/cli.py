@@ -43,6 +43,7 @@ COMMANDS = {
     "enqueue": "enqueue",
     "batch": "batch",
     "verify-outputs": "verify_outputs",
+    "tui": "tui",
 }
 
 

@@ -15,6 +15,6 @@ def quick_start_commands() -> list[str]:
 def test_the_quick_start_is_two_commands_and_ci_runs_the_second():
     commands = quick_start_commands()
     assert len(commands) == 2
-    assert "kiosk-mocap demo" in commands[0] and "pytest" in commands[1]
+    assert "kiosk-mocap tui" in commands[0] and "pytest" in commands[1]
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert commands[1] in ci

@@ -42,6 +42,28 @@ def load_for_playback(spool: Path | None, rows: list, join: bool) -> tuple[str, 
         raise CannotPlay(f"play: cannot read {exc.filename or ''}: {os.strerror(exc.errno or 0)}") from None
 
 
-def queue_jobs(app, kind: str, rows: list) -> None:
-    """Queue `kind` jobs for the selected takes, or say why the queue cannot take them."""
-    app.report(f"{kind}: the job queue is not available in this installation")
+class CannotQueue(Exception):
+    """Jobs that could not be queued, with the reason in words."""
+
+
+def queue_jobs(config, spool: Path | None, kind: str, rows: list) -> list[str]:
+    """Queue `kind` jobs for the takes of `rows`: "convert" queues what the config converts a
+    finished take into (as the service does), "interpolate" one job joining them all. The
+    job ids; CannotQueue says why not."""
+    try:
+        from ..jobs import Jobs, take_finished
+        from ..jobs.plan import plan, submit
+    except ImportError:
+        raise CannotQueue(f"{kind}: the job queue is not part of this installation") from None
+    if spool is None:
+        raise CannotQueue(f"{kind}: the spool folder is unknown (give --spool DIR)")
+    try:
+        paths = [take_path(spool, row) for row in rows]
+        if kind == "convert":
+            return [job for path in paths for job in take_finished(config, spool, path)]
+        jobs = Jobs.open(config, spool)
+        return [submit(jobs, plan(jobs, kind, [jobs.spool.ref(path) for path in paths]))]
+    except CannotPlay as exc:
+        raise CannotQueue(str(exc).replace("play:", f"{kind}:", 1)) from None
+    except KioskError as exc:
+        raise CannotQueue(f"{kind}: {exc}") from None

@@ -9,6 +9,7 @@ and one instruction for the person in front of the sensor; no quit key, no comma
 from __future__ import annotations
 
 import asyncio
+import functools
 import math
 import signal
 import time
@@ -19,6 +20,7 @@ from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import Footer, Header
 
 from . import actions
@@ -47,6 +49,18 @@ KIOSK_REFUSED = {"quit", "command_palette", "help_quit", "suspend_process", "del
                  "interpolate", "convert"}
 
 
+def _while_shown(handler):
+    """For what the link and the timers call: while the app closes, its widgets are gone
+    before the last messages are handled, and there is nothing left to show them on."""
+    @functools.wraps(handler)
+    def guarded(self, *args):
+        try:
+            return handler(self, *args)
+        except NoMatches:
+            return None
+    return guarded
+
+
 class MocapApp(App):
     CSS_PATH = "app.tcss"
     TITLE = "kiosk-mocap"
@@ -73,7 +87,7 @@ class MocapApp(App):
     def __init__(self, socket_path: str | Path | None, *, spool: str | Path | None = None,
                  profile: Profile = PROFILES["default"], kiosk: bool = False,
                  vt_font: bool = False, clock: Callable[[], float] = time.monotonic,
-                 banner: str | None = None, end_on_signals: bool = False):
+                 config=None, banner: str | None = None, end_on_signals: bool = False):
         self.kiosk = kiosk
         if kiosk:
             self.ENABLE_COMMAND_PALETTE = False
@@ -83,6 +97,7 @@ class MocapApp(App):
         self.clock = clock
         self.spool = None if spool is None else Path(spool)
         self.banner = banner
+        self.config = config
         self.end_on_signals = end_on_signals
         self.link = None if socket_path is None else Link(socket_path, profile.live_hz, self.post_message)
         self.live: LiveState | None = None
@@ -136,6 +151,7 @@ class MocapApp(App):
             self.link.close()
 
     # From the link -----------------------------------------------------------------------
+    @_while_shown
     def on_link_up(self, message: LinkUp) -> None:
         self.link_text = "connected"
         spool = message.status.get("spool")
@@ -144,16 +160,19 @@ class MocapApp(App):
         self.refresh_takes()
         self._show_state()
 
+    @_while_shown
     def on_link_down(self, message: LinkDown) -> None:
         self.link_text = f"reconnecting: {message.reason}"
         self.live = None
         self._show_state()
 
+    @_while_shown
     def on_state_arrived(self, message: StateArrived) -> None:
         state = self.link.take_state() if self.link is not None else None
         if state is not None:
             self.apply_state(state)
 
+    @_while_shown
     def on_take_event(self, message: TakeEvent) -> None:
         event = message.event
         if event.get("status") in ("finished", "recovered"):
@@ -163,10 +182,12 @@ class MocapApp(App):
             self.notify(f"take {event.get('id')} {event.get('status')}{reason}")
         self.refresh_takes()
 
+    @_while_shown
     def on_takes_arrived(self, message: TakesArrived) -> None:
         if not self.kiosk:
             self.query_one(TakeList).show_takes(message.takes)
 
+    @_while_shown
     def on_command_done(self, message: CommandDone) -> None:
         if message.cmd == "delete":
             self.refresh_takes()
@@ -214,6 +235,7 @@ class MocapApp(App):
             return None
         return take_id
 
+    @_while_shown
     def _tick(self) -> None:
         """The frame clock: the played take's next frame; the kiosk's timed messages."""
         if self.playback is not None:
@@ -282,14 +304,14 @@ class MocapApp(App):
             self.report("interpolate: mark two or more takes with space first")
             return
         self.load_playback(takes, join=True)
-        actions.queue_jobs(self, "interpolate", takes)
+        self.queue_jobs("interpolate", takes)
 
     def action_convert(self) -> None:
         takes = self.selected_takes()
         if not takes:
             self.report("convert: no take selected")
             return
-        actions.queue_jobs(self, "convert", takes)
+        self.queue_jobs("convert", takes)
 
     def action_delete(self) -> None:
         takes = self.selected_takes()
@@ -318,6 +340,16 @@ class MocapApp(App):
             self.run_worker(lambda: self.link.command("takes"), thread=True, group="takes",
                             exclusive=True)
 
+    @work(thread=True, group="jobs")
+    def queue_jobs(self, kind: str, takes: list) -> None:
+        try:
+            queued = actions.queue_jobs(self.config, self.spool, kind, takes)
+        except actions.CannotQueue as exc:
+            self.call_from_thread(self.report, str(exc))
+            return
+        self.call_from_thread(self.notify, f"{kind}: queued {', '.join(queued)}")
+        self.call_from_thread(self.refresh_takes)
+
     @work(thread=True, exclusive=True, group="playback")
     def load_playback(self, takes: list, join: bool) -> None:
         try:
@@ -327,6 +359,7 @@ class MocapApp(App):
             return
         self.call_from_thread(self.start_playback, name, take)
 
+    @_while_shown
     def start_playback(self, name: str, take) -> None:
         self.playback = Playback.of(name, take, self.clock())
         self.query_one(LiveView).orbit = Orbit(distance_m=_sensor_distance(self.playback))

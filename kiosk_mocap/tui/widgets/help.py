@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from rich.table import Table
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import VerticalScroll
@@ -15,7 +17,7 @@ KEYS = (
           "that makes the joined take"),
     ("c", "convert the selected takes (queues their jobs)"),
     ("m", "switch between the skeleton and joint spheres"),
-    ("← → ↑ ↓, 4 6 8 2", "orbit the view of a played take"),
+    ("arrows, 4 6 8 2", "orbit the view of a played take (the numpad with Num Lock on)"),
     ("PgUp PgDn, + -", "zoom the view of a played take; 5 resets it"),
     ("a", "auto capture on/off: a person who holds still is recorded"),
     ("d", "delete the selected takes (asks first)"),
@@ -27,16 +29,23 @@ LEGEND = (
     "Silhouette: blue the tracked person, grey while the tracker has lost them, purple just "
     "after it switched to another person (without colour: solid, light shade, dark shade).",
     "Joints: ● Tracked  ○ Inferred  × NotTracked (O o x on a Linux console).",
-    "Spheres: the root (HipCenter) red, the end joints (head, hands, feet) orange, the rest yellow.",
+    "Spheres: the root (HipCenter) red, the end joints (head, hands, feet) orange, the rest "
+    "yellow (yellow and cyan on a 16-colour console).",
 )
 
 
-def help_text() -> str:
-    width = max(len(key) for key, _ in KEYS)
-    lines = ["[b]Keys[/b]", ""]
-    lines += [f"  [b]{key.ljust(width)}[/b]  {what}" for key, what in KEYS]
-    lines += ["", "[b]What you see[/b]", ""] + [f"  {line}" for line in LEGEND]
-    return "\n".join(lines)
+def help_table() -> Table:
+    table = Table.grid(padding=(0, 2))
+    table.add_column(style="bold", no_wrap=True)
+    table.add_column()
+    table.add_row(Text("Keys", "bold underline"), "")
+    for key, what in KEYS:
+        table.add_row(key, what)
+    table.add_row("", "")
+    table.add_row(Text("What you see", "bold underline"), "")
+    for line in LEGEND:
+        table.add_row("", line)
+    return table
 
 
 class HelpScreen(ModalScreen[None]):
@@ -44,4 +53,4 @@ class HelpScreen(ModalScreen[None]):
 
     def compose(self) -> ComposeResult:
         with VerticalScroll(id="help"):
-            yield Static(help_text(), id="help-text")
+            yield Static(help_table(), id="help-text")
