@@ -127,14 +127,15 @@ def test_at_80x24_the_silhouette_the_countdown_and_the_take_are_on_screen(servic
         tty.wait_for(lambda s: shows(s, "state   ready"), 30, "a tracked person")
         with CaptureClient(service.socket) as client:
             client.record(countdown_s=2.0, duration_s=1.0)
-        for digit in "21":
-            tty.wait_for(lambda s: big_digit_at(s, digit), 10, f"a big {digit}")
         try:
+            for digit in "21":
+                tty.wait_for(lambda s: big_digit_at(s, digit), 10, f"a big {digit}")
             screen = tty.wait_for(lambda s: shows(s, "state   recording"), 5, "the recording")
             break
         except AssertionError:
             if attempt == 2:
                 raise
+            tty.wait_for(lambda s: shows(s, "state   waiting"), 30, "the visitor gone")
     take_id = next(line.split("take    ")[1].split()[0] for line in screen if "take    T" in line)
     tty.wait_for(lambda s: any(take_id in line and "finished" in line for line in s), 30,
                  f"{take_id} finished in the take list")
