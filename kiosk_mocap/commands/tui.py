@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     app = MocapApp(found.socket, spool=spool, profile=profile, kiosk=args.kiosk,
                    vt_font=os.environ.get("TERM") == "linux", config=config, banner=banner,
-                   end_on_signals=True)
+                   end_on_signals=True, on_terminal_gone=None if service is None else service.stop)
     try:
         app.run(mouse=profile.mouse)
     finally:

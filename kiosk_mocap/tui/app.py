@@ -11,7 +11,9 @@ from __future__ import annotations
 import asyncio
 import functools
 import math
+import os
 import signal
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -42,6 +44,7 @@ from .widgets.takes import TakeList
 
 TAKES_EVERY_S = 2.0              # the take list (and its jobs) is asked for this often
 DONE_SHOWN_S = 8.0               # kiosk: "done: your take is T0042" stays up this long
+TERMINAL_CHECK_S = 2.0           # how often a hangup without SIGHUP is looked for
 ORBIT_STEP_DEG = 15.0
 ZOOM_STEP = 1.25
 # Keys the kiosk never obeys: nobody may quit it or open the palette at the sensor.
@@ -87,7 +90,8 @@ class MocapApp(App):
     def __init__(self, socket_path: str | Path | None, *, spool: str | Path | None = None,
                  profile: Profile = PROFILES["default"], kiosk: bool = False,
                  vt_font: bool = False, clock: Callable[[], float] = time.monotonic,
-                 config=None, banner: str | None = None, end_on_signals: bool = False):
+                 config=None, banner: str | None = None, end_on_signals: bool = False,
+                 on_terminal_gone: Callable[[], None] | None = None):
         self.kiosk = kiosk
         if kiosk:
             self.ENABLE_COMMAND_PALETTE = False
@@ -99,6 +103,7 @@ class MocapApp(App):
         self.banner = banner
         self.config = config
         self.end_on_signals = end_on_signals
+        self.on_terminal_gone = on_terminal_gone
         self.link = None if socket_path is None else Link(socket_path, profile.live_hz, self.post_message)
         self.live: LiveState | None = None
         self.link_text = "connecting" if self.link else "not connected"
@@ -130,12 +135,16 @@ class MocapApp(App):
 
     def on_mount(self) -> None:
         if self.end_on_signals:
-            # SIGHUP (the SSH link or the terminal went away) and SIGTERM (systemd stops the
-            # kiosk) end the app the normal way, so an embedded service closes its take;
-            # Python's default for SIGHUP would end the process on the spot.
-            loop = asyncio.get_running_loop()
-            for sig in (signal.SIGHUP, signal.SIGTERM):
-                loop.add_signal_handler(sig, self.exit, None, 128 + sig)
+            # SIGTERM (systemd stops the kiosk) ends the app the normal way. A hangup (SSH
+            # dropped, the terminal closed) cannot: Textual's output thread dies writing to the
+            # dead terminal and its shutdown would wait on it for ever, so _terminal_gone ends
+            # the process itself; a plain signal handler, since it must run even while the
+            # loop is stuck. The terminal is also looked at every few seconds, for a hangup
+            # that came without a SIGHUP.
+            asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, self.exit, None,
+                                                          128 + signal.SIGTERM)
+            signal.signal(signal.SIGHUP, lambda *_: self._terminal_gone())
+            self.set_interval(TERMINAL_CHECK_S, self._check_terminal)
         if self.banner:
             self.notify(self.banner, timeout=10)
         self._show_state()
@@ -145,6 +154,17 @@ class MocapApp(App):
             if not self.kiosk:
                 self.set_interval(TAKES_EVERY_S, self.refresh_takes)
         self.set_interval(1 / self.profile.live_hz, self._tick)
+
+    def _check_terminal(self) -> None:
+        try:
+            os.get_terminal_size(sys.__stderr__.fileno())
+        except OSError:                 # EIO: the terminal hung up
+            self._terminal_gone()
+
+    def _terminal_gone(self) -> None:
+        if self.on_terminal_gone is not None:
+            self.on_terminal_gone()     # an embedded service closes its take
+        os._exit(128 + signal.SIGHUP)
 
     def on_unmount(self) -> None:
         if self.link is not None:

@@ -87,7 +87,8 @@ def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
             await record_a_visitor(pilot, app)
             take_id = app.live.take_id
             assert f"take    {take_id}" in panel_text(app, StatusPanel)
-            await until(pilot, lambda: (app.live.take_elapsed_s or 0) > 1.0, 20, "a second recorded")
+            # Some frames in the take (on a busy machine the replay runs slower than 30 Hz).
+            await until(pilot, lambda: (app.live.take_frames or 0) >= 5, 40, "frames recorded")
             await pilot.press("r")
             table = app.query_one(TakeList)
             await until(pilot, lambda: take_id in table.takes and table.takes[take_id].status == "finished",

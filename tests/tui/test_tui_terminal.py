@@ -6,6 +6,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -35,6 +36,7 @@ class Tmux:
                    shlex.join(command))
         self._tmux("set-option", "-t", "app", "remain-on-exit", "on")
         self.cols, self.rows = cols, rows
+        self.pid = int(self._tmux("display-message", "-p", "-t", "app", "#{pane_pid}"))
 
     def _tmux(self, *args: str) -> str:
         return subprocess.run(["tmux", "-L", self.server, "-f", "/dev/null", *args], cwd=ROOT,
@@ -67,8 +69,22 @@ class Tmux:
             time.sleep(0.1)
         raise AssertionError(f"no {what} within {timeout_s:g} s; the screen:\n" + "\n".join(self.screen()))
 
-    def close(self) -> None:
+    def hang_up(self, timeout_s: float = 15.0) -> bool:
+        """Close the terminal under the app, as a dropped SSH link does; whether the app
+        ended by itself (it is killed if not, so no test leaves one behind)."""
         subprocess.run(["tmux", "-L", self.server, "kill-server"], capture_output=True)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                os.kill(self.pid, 0)
+            except ProcessLookupError:
+                return True
+            time.sleep(0.1)
+        os.kill(self.pid, signal.SIGKILL)
+        return False
+
+    def close(self) -> None:
+        self.hang_up()
 
 
 @pytest.fixture
@@ -181,3 +197,5 @@ def test_the_kiosk_on_a_console_survives_a_resize_and_has_no_quit(service, termi
     # Laid out again for the new width: the instruction centred across 100 columns.
     tty.wait_for(centred_instruction, 20, "the instruction centred after the resize")
     assert not tty.dead()
+    # The terminal goes away (an SSH link drops): the app ends by itself, nothing left running.
+    assert tty.hang_up(), "the app outlived its terminal"
