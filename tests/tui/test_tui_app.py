@@ -25,7 +25,8 @@ async def until(pilot, predicate, timeout_s: float = 60.0, what: str = "it"):
         if predicate():
             return
         await pilot.pause(0.1)
-    raise AssertionError(f"no {what} within {timeout_s:g} s")
+    app = pilot.app
+    raise AssertionError(f"no {what} within {timeout_s:g} s (last error: {app.last_error})")
 
 
 async def record_a_visitor(pilot, app, tries: int = 3):
@@ -87,12 +88,15 @@ def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
             await record_a_visitor(pilot, app)
             take_id = app.live.take_id
             assert f"take    {take_id}" in panel_text(app, StatusPanel)
-            # Some frames in the take (on a busy machine the replay runs slower than 30 Hz).
-            await until(pilot, lambda: (app.live.take_frames or 0) >= 5, 40, "frames recorded")
+            # Longer than the service's shortest take (0.5 s); on a busy machine the replay runs
+            # slower than 30 Hz, so this may take a while.
+            await until(pilot, lambda: (app.live.take_elapsed_s or 0) >= 0.8, 60, "0.8 s recorded")
             await pilot.press("r")
+            await until(pilot, lambda: app.live is not None and app.live.state != "recording", 20,
+                        "the recording stopped")
             table = app.query_one(TakeList)
             await until(pilot, lambda: take_id in table.takes and table.takes[take_id].status == "finished",
-                        30, f"{take_id} finished in the list")
+                        60, f"{take_id} finished in the list")
             assert set(table.takes) - takes_before == {take_id}
             row = table.takes[take_id]
             # What the list says is what was written: the take's own sidecar.
