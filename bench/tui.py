@@ -1,10 +1,9 @@
 """Terminal app benchmark: what the app costs the terminal and the machine while a performer moves.
 
-    python bench/tui.py [--seconds 60] [--size 120x40] [--sensor replay:DIR|virtual]
+    python bench/tui.py [--seconds 60] [--size 120x40] [--sensor virtual|replay:DIR]
 
-A capture service (`kiosk-mocap serve`) runs on the virtual Kinect replaying a prerendered
-performer (a real CMU walk across the view, rendered here first unless --sensor says
-otherwise), so rendering does not compete with the app for the CPU. The app (`kiosk-mocap tui --attach`) then runs in a pseudo-terminal
+A capture service (`kiosk-mocap serve`) runs on the virtual Kinect with a performer (the
+bundled CMU walk, across the view and back) moving all the time. The app (`kiosk-mocap tui --attach`) then runs in a pseudo-terminal
 of the given size, once per profile, each for `--seconds` after a warm-up:
 
 - default: a desktop terminal (TERM=xterm-256color, COLORTERM=truecolor);
@@ -197,15 +196,6 @@ def live_view_region(cols: int, rows: int):
     return asyncio.run(lay_out())
 
 
-def render_walk(folder: Path) -> Path:
-    """The bundled CMU walk, across the view 2.8 m away, as a recording the virtual Kinect
-    replays in a loop (`kiosk-mocap render`)."""
-    walk = ROOT / "kiosk_mocap" / "data" / "cmu_08_02_walk.bvh"
-    subprocess.run([sys.executable, "-m", "kiosk_mocap.cli", "render", str(walk), "-o", str(folder),
-                    "--yaw", "90", "--distance", "2.8"], cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-    return folder
-
-
 def start_service(sensor: str, folder: Path) -> tuple[subprocess.Popen, Path]:
     socket_path = folder / "control.sock"
     command = [sys.executable, "-m", "kiosk_mocap.cli", "serve", "--sensor", sensor,
@@ -234,8 +224,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--warmup", type=float, default=5.0)
     parser.add_argument("--size", default="120x40")
-    parser.add_argument("--sensor", help="what the service watches (default: a CMU walk "
-                                          "rendered here and replayed)")
+    parser.add_argument("--sensor", default="virtual",
+                        help="what the service watches (default virtual: the bundled CMU walk "
+                             "across the view and back, rendered live)")
     parser.add_argument("--bare-app", type=float, metavar="HZ", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.bare_app:
@@ -253,11 +244,7 @@ def main(argv=None) -> int:
     }
     results = {}
     with tempfile.TemporaryDirectory(prefix="kiosk-mocap-bench-tui-") as tmp:
-        sensor = args.sensor
-        if sensor is None:
-            print("rendering the performer ...", flush=True)
-            sensor = f"replay:{render_walk(Path(tmp) / 'walk')}"
-        service, socket_path = start_service(sensor, Path(tmp))
+        service, socket_path = start_service(args.sensor, Path(tmp))
         try:
             for name, env in environments.items():
                 app = [sys.executable, "-m", "kiosk_mocap.cli", "tui", "--attach", "--socket",
