@@ -169,6 +169,13 @@ def test_the_nightly_batch_runs_to_the_end(installed):
         batch.close()
 
 
+def connected(screen: str) -> bool:
+    """The kiosk's instruction once the app hears a streaming service: step up, or hold still
+    when someone is in view already (the virtual performer may be there from the first frame)."""
+    text = screen.lower()
+    return "step onto the mark" in text or "hold still" in text
+
+
 def test_the_app_draws_on_a_terminal_while_serve_runs(installed):
     need("serve")
     need("tui")
@@ -193,9 +200,9 @@ def test_the_app_draws_on_a_terminal_while_serve_runs(installed):
             time.sleep(1)
             screen = subprocess.run(["tmux", "capture-pane", "-p", "-t", session],
                                     capture_output=True, text=True, timeout=30).stdout
-            if "waiting" in screen.lower() or "step" in screen.lower():
+            if connected(screen):
                 break
-        assert "waiting" in screen.lower() or "step" in screen.lower(), screen
+        assert connected(screen), screen
     finally:
         subprocess.run(["tmux", "kill-session", "-t", session], capture_output=True, timeout=30)
         serve.close()
