@@ -21,8 +21,8 @@ import sys
 import time
 
 from ..errors import InputError
-from .arguments import finite_number, positive_number
-from .serve import add_location_arguments, load
+from .arguments import add_location_arguments, finite_number, positive_number
+from .serve import load
 
 
 def add_parser(subparsers, name):

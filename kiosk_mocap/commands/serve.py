@@ -15,22 +15,9 @@ import threading
 
 from ..errors import InputError
 from ..sensor.select import SENSOR_HELP, parse_sensor_spec
-from .arguments import finite_number, positive_number
+from .arguments import add_location_arguments, finite_number, positive_number
 
 log = logging.getLogger("kiosk_mocap.capture")
-
-
-def add_location_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--spool", default=None, metavar="DIR",
-                   help="the root under which takes (takes/) and outputs live (default: the "
-                        "config's [paths] spool, else the system or per-user default)")
-    p.add_argument("--socket", default=None, metavar="PATH",
-                   help="the control socket (default: the config's [socket] path, else "
-                        "/run/kiosk-mocap/control.sock for the system service or "
-                        "$XDG_RUNTIME_DIR/kiosk-mocap/control.sock)")
-    p.add_argument("--config", default=None, metavar="FILE",
-                   help="the config file (default: $KIOSK_MOCAP_CONFIG, else "
-                        "/etc/kiosk-mocap/config.toml if it exists)")
 
 
 def add_parser(subparsers, name):
