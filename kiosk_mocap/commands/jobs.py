@@ -9,7 +9,7 @@ import time
 from ..errors import InputError
 from ..jobs.commandline import add_common, open_jobs
 from ..jobs.plan import live_state, submit
-from ..jobs.queue import describe_url
+from ..logsetup import redact
 
 
 def add_parser(subparsers, name):
@@ -64,13 +64,13 @@ def _list(jobs, as_json: bool) -> int:
     for record in records:
         record["state"] = live_state(jobs, record, beats)
     if as_json:
-        print(json.dumps({"queue": describe_url(jobs.queue.url) or "sqlite", "workers": workers,
+        print(json.dumps({"queue": redact(jobs.queue.url) or "sqlite", "workers": workers,
                           "jobs": records}, indent=2))
         return 0
     counts = {}
     for record in records:
         counts[record["state"]] = counts.get(record["state"], 0) + 1
-    print(f"queue {describe_url(jobs.queue.url) or 'SQLite (state folder)'}: "
+    print(f"queue {redact(jobs.queue.url) or 'SQLite (state folder)'}: "
           + (", ".join(f"{n} {state}" for state, n in sorted(counts.items())) or "no jobs")
           + f"; {len(workers)} worker{'s' if len(workers) != 1 else ''} alive")
     by_take: dict[str, list[dict]] = {}

@@ -12,9 +12,9 @@ import time
 from ..jobs import queue as job_queue
 from ..jobs.commandline import add_common, open_jobs
 from ..jobs.plan import Jobs
-from ..jobs.queue import describe_url
 from ..jobs.reconcile import reconcile
 from ..jobs.runner import run_job
+from ..logsetup import redact
 from .arguments import positive_number, whole_number
 
 log = logging.getLogger("kiosk_mocap.worker")
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     job_queue._handler = lambda job_id: run_job(jobs, job_id)
     name = f"{socket.gethostname()}:{os.getpid()}"
     log.info("worker %s: spool %s, outputs %s, queue %s, %d at once", name, jobs.spool.root,
-             jobs.spool.outputs, describe_url(jobs.queue.url) or "SQLite", args.concurrency)
+             jobs.spool.outputs, redact(jobs.queue.url) or "SQLite", args.concurrency)
     stop = threading.Event()
     me = job_queue.Worker.me()
     info = {"name": name, "host": me.host, "boot": me.boot, "pid": me.pid,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import KioskError
+from ..logsetup import redact
 
 NAME = "kiosk-mocap"
 JOB = "job:"
@@ -79,15 +80,6 @@ def _boot_id() -> str:
         return ""
 
 
-def describe_url(url: str) -> str:
-    """The queue's URL without a password, for messages and logs."""
-    parts = urllib.parse.urlsplit(url)
-    if parts.password:
-        netloc = f":***@{parts.hostname}" + (f":{parts.port}" if parts.port else "")
-        return urllib.parse.urlunsplit(parts._replace(netloc=netloc))
-    return url
-
-
 def make_huey(url: str, state: Path):
     if not url or url.startswith("sqlite:"):
         from huey import SqliteHuey
@@ -107,7 +99,7 @@ def make_huey(url: str, state: Path):
             raise KioskError("the queue is Redis but the redis client is not installed",
                              hint="pip install 'kiosk-mocap[redis]'") from None
         return RedisHuey(NAME, url=url)
-    raise KioskError(f"unknown queue URL {describe_url(url)!r}",
+    raise KioskError(f"unknown queue URL {redact(url)!r}",
                      hint='use "" (SQLite), sqlite:///PATH.db or redis://HOST:PORT/DB')
 
 
@@ -128,7 +120,7 @@ class JobQueue:
             raise
         except Exception as exc:
             if type(exc).__module__.startswith(("redis", "sqlite3")):
-                raise KioskError(f"the job queue ({describe_url(self.url) or 'SQLite'}) does not "
+                raise KioskError(f"the job queue ({redact(self.url) or 'SQLite'}) does not "
                                  f"answer: {exc}", hint="is redis-server running and reachable? "
                                  "kiosk-mocap doctor checks the queue") from None
             raise
