@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import InputError
 from .formats.atomic import atomic_output
-from .formats.bvh_write import PROFILES, BvhWriter
+from .formats.bvh_write import PROFILES, BvhProfile, BvhWriter
 from .motion.rest_pose import NotEnoughData, RestSkeleton, check_take, estimate_rest_skeleton, fill_untracked
 from .motion.rotations import euler_to_matrix, matrix_to_euler, matrix_to_quat, quat_to_matrix, slerp, continuous_euler
 from .motion.solve import (forward_kinematics, global_rotations, hinge_references, local_rotations,
@@ -89,88 +89,145 @@ def convert_take(take: Take, out_path: str | os.PathLike, profile: str = "humani
     With `fill` (a motion/fill.py method), gaps up to `max_gap` seconds are filled first by that
     method (the take's positions and states are replaced, filled samples becoming Inferred).
     The take's positions array is then filled in place where joints are still NotTracked.
+
+    The steps: check the options and the take, fill gaps, fix the skeleton, find the floor and
+    the output rate, then solve, resample, write and measure chunk by chunk.
     """
+    chosen = check_options(profile, units)
+    check_take(take, source, every_joint=False)
+    gap_fill = fill_gaps_first(take, fill, max_gap)
+    check_take(take, source)
+    filled = int((take.states == TrackingState.NOT_TRACKED).sum())
+    fill_untracked(take.times, take.positions, take.states)
+    try:
+        rest = estimate_rest_skeleton(take.positions, take.states, symmetric=symmetric)
+    except NotEnoughData as exc:
+        raise InputError(str(exc), path=source) from exc
+    rotation = camera_to_character_rotation(take.gravity())
+    floor = take_floor(take, rest, rotation)
+    rate = output_rate(take.times, fps)
+    scale, decimals = UNITS[units]
+    grid = output_grid(take.times, rate)
+    offsets = rig_offsets(rest.offsets) * scale
+    hinges = limb_hinges(take.positions, take.times, rest.offsets)
+
+    errors = np.full((len(grid), JOINT_COUNT), np.nan, dtype=np.float32)
+    with atomic_output(out_path, "wb") as stream:
+        writer = BvhWriter(stream, chosen, offsets, len(grid), 1.0 / rate, decimals)
+        previous_euler = None
+        for start in range(0, len(grid), CHUNK_FRAMES):
+            chunk = solve_chunk(take, grid[start:start + CHUNK_FRAMES], rotation, floor, scale,
+                                offsets, hinges, chosen, previous_euler)
+            previous_euler = chunk.euler[-1]
+            # Measure what the file will say: the numbers as printed.
+            root, euler = np.round(chunk.root, decimals), np.round(chunk.euler, decimals)
+            writer.write(root, euler)
+            errors[start:start + len(root)] = chunk_errors(take.states, chunk, root, euler, offsets,
+                                                           chosen, scale)
+        writer.close()
+
+    return ConversionReport(
+        frames_in=len(take.times), frames_out=len(grid), fps=rate, duration=take.duration,
+        dropped_frames=dropped_frames(take.times) if len(take.times) > 2 else 0, units=units,
+        profile=profile, rest=rest, floor_height=floor, filled_joint_frames=filled,
+        errors_mm=errors, gap_fill=gap_fill)
+
+
+def check_options(profile: str, units: str) -> BvhProfile:
+    """The naming profile; InputError for a profile or units convert does not know."""
     if profile not in PROFILES:
         raise InputError(f"unknown profile {profile!r}", hint=f"choose one of {', '.join(PROFILES)}")
     if units not in UNITS:
         raise InputError(f"unknown units {units!r}", hint=f"choose one of {', '.join(UNITS)}")
-    check_take(take, source, every_joint=False)
-    times, positions, states = take.times, take.positions, take.states
-    gap_fill = None
-    if fill is not None:
-        from .motion.fill import METHODS as FILL_METHODS, fill_gaps
-        if fill not in FILL_METHODS:
-            raise InputError(f"unknown fill method {fill!r}", hint=f"choose one of {', '.join(FILL_METHODS)}")
-        if not (max_gap >= 0):
-            raise InputError(f"the longest gap to fill ({max_gap}) must be >= 0 seconds")
-        filled_gaps = fill_gaps(times, positions, states, fill, max_gap)
-        take.positions, take.states = filled_gaps.positions, filled_gaps.states
-        positions, states = take.positions, take.states
-        gap_fill = filled_gaps.summary()
-    check_take(take, source)
-    filled = int((states == TrackingState.NOT_TRACKED).sum())
-    fill_untracked(times, positions, states)
-    try:
-        rest = estimate_rest_skeleton(positions, states, symmetric=symmetric)
-    except NotEnoughData as exc:
-        raise InputError(str(exc), path=source) from exc
+    return PROFILES[profile]
 
-    rotation = camera_to_character_rotation(take.gravity())
-    feet_levelled = (positions[:, FEET] @ rotation.T)[..., 1]
-    floor = floor_height(feet_levelled, states[:, FEET] == TrackingState.TRACKED)
-    if not np.isfinite(floor):
-        # Feet never tracked: stand the T-pose's feet on the floor under the median hip height.
-        rest_heights = np.zeros(JOINT_COUNT)
-        for j in range(1, JOINT_COUNT):
-            rest_heights[j] = rest_heights[PARENTS[j]] + rest.offsets[j, 1]
-        hips = (positions[:, 0] @ rotation.T)[:, 1]
-        floor = float(np.median(hips) + rest_heights[FEET].min())
 
+def fill_gaps_first(take: Take, fill: str | None, max_gap: float) -> dict | None:
+    """Fill the take's gaps up to `max_gap` seconds by a motion/fill.py method (the take's
+    positions and states replaced); what was done, or None without a method."""
+    if fill is None:
+        return None
+    from .motion.fill import METHODS as FILL_METHODS, fill_gaps
+    if fill not in FILL_METHODS:
+        raise InputError(f"unknown fill method {fill!r}", hint=f"choose one of {', '.join(FILL_METHODS)}")
+    if not (max_gap >= 0):
+        raise InputError(f"the longest gap to fill ({max_gap}) must be >= 0 seconds")
+    filled_gaps = fill_gaps(take.times, take.positions, take.states, fill, max_gap)
+    take.positions, take.states = filled_gaps.positions, filled_gaps.states
+    return filled_gaps.summary()
+
+
+def take_floor(take: Take, rest: RestSkeleton, rotation: np.ndarray) -> float:
+    """The floor's height in levelled camera space (metres), from the Tracked feet; with feet
+    never tracked, the T-pose's feet stand on it under the median hip height."""
+    feet_levelled = (take.positions[:, FEET] @ rotation.T)[..., 1]
+    floor = floor_height(feet_levelled, take.states[:, FEET] == TrackingState.TRACKED)
+    if np.isfinite(floor):
+        return floor
+    rest_heights = np.zeros(JOINT_COUNT)
+    for joint in range(1, JOINT_COUNT):
+        rest_heights[joint] = rest_heights[PARENTS[joint]] + rest.offsets[joint, 1]
+    hips = (take.positions[:, 0] @ rotation.T)[:, 1]
+    return float(np.median(hips) + rest_heights[FEET].min())
+
+
+def output_rate(times: np.ndarray, fps: float | None) -> float:
+    """The output's frames per second: `fps`, or the common rate nearest the take's own."""
     rate = fps or (nearest_common_rate(measured_frame_rate(times)) if len(times) > 1 else 30.0)
     if not (0 < rate <= 1000):
         raise InputError(f"frame rate {rate} is out of range", hint="use --fps between 1 and 1000")
-    scale, decimals = UNITS[units]
-    chosen = PROFILES[profile]
-    grid = output_grid(times, rate)
-    errors = np.full((len(grid), JOINT_COUNT), np.nan, dtype=np.float32)
-    offsets = rig_offsets(rest.offsets) * scale
-    order = chosen.rotation_order
+    return rate
 
-    # Limb hinges look at neighbouring frames, so they are found for the whole take first (they
-    # do not depend on the turn into character space: they live in the torso's own frames).
-    hinges = np.concatenate([hinge_references(positions[i:i + CHUNK_FRAMES], rest.offsets)
+
+def limb_hinges(positions: np.ndarray, times: np.ndarray, rest_offsets: np.ndarray) -> np.ndarray:
+    """(N, 4, 3) the limbs' hinge references for the whole take. They look at neighbouring
+    frames, so they are found before the chunks are solved; they do not depend on the turn into
+    character space (they live in the torso's own frames)."""
+    hinges = np.concatenate([hinge_references(positions[i:i + CHUNK_FRAMES], rest_offsets)
                              for i in range(0, len(times), CHUNK_FRAMES)])
-    hinges = smooth_hinges(hinges, times)
+    return smooth_hinges(hinges, times)
 
-    with atomic_output(out_path, "wb") as stream:
-        writer = BvhWriter(stream, chosen, offsets, len(grid), 1.0 / rate, decimals)
-        previous = None
-        for start in range(0, len(grid), CHUNK_FRAMES):
-            instants = grid[start:start + CHUNK_FRAMES]
-            before, fraction = _brackets(times, instants)
-            first, last = before[0], min(before[-1] + 1, len(times) - 1)
-            chunk = to_character(positions[first:last + 1], rotation, floor, scale)
-            local = local_rotations(global_rotations(chunk, offsets[:JOINT_COUNT], hinges[first:last + 1]),
-                                    chosen.parents)
-            quats = matrix_to_quat(local)
-            i0, i1 = before - first, np.minimum(before + 1, len(times) - 1) - first
-            blended = slerp(quats[i0], quats[i1], fraction[:, None])
-            root = chunk[i0, 0] + (chunk[i1, 0] - chunk[i0, 0]) * fraction[:, None]
-            euler = continuous_euler(matrix_to_euler(quat_to_matrix(blended), order), previous)
-            previous = euler[-1]
-            # Measure what the file will say: the numbers as printed.
-            root, euler = np.round(root, decimals), np.round(euler, decimals)
-            writer.write(root, euler)
-            rebuilt = forward_kinematics(root, euler_to_matrix(euler, order), offsets, chosen.parents)[:, :JOINT_COUNT]
-            expected = chunk[i0] + (chunk[i1] - chunk[i0]) * fraction[:, None, None]
-            measured = ((states[first + i0] == TrackingState.TRACKED)
-                        & (states[first + i1] == TrackingState.TRACKED))
-            error = np.linalg.norm(rebuilt - expected, axis=-1) * (1000.0 / scale)
-            errors[start:start + len(instants)] = np.where(measured, error, np.nan)
-        writer.close()
 
-    return ConversionReport(
-        frames_in=len(times), frames_out=len(grid), fps=rate, duration=take.duration,
-        dropped_frames=dropped_frames(times) if len(times) > 2 else 0, units=units,
-        profile=profile, rest=rest, floor_height=floor, filled_joint_frames=filled,
-        errors_mm=errors, gap_fill=gap_fill)
+@dataclass
+class SolvedChunk:
+    """Output frames solved from the take's frames around them."""
+
+    root: np.ndarray            # (n, 3) root position, output units, unrounded
+    euler: np.ndarray           # (n, 24, 3) degrees in the profile's order, continuous
+    source_before: np.ndarray   # (n,) take frame at or before each output instant
+    source_after: np.ndarray    # (n,) the take frame after it (the last frame at the end)
+    fraction: np.ndarray        # (n,) how far between the two the instant lies
+    character: np.ndarray       # (n, 20, 3) the take's joints at the instants, blended linearly
+
+
+def solve_chunk(take: Take, instants: np.ndarray, rotation: np.ndarray, floor: float, scale: float,
+                offsets: np.ndarray, hinges: np.ndarray, profile: BvhProfile,
+                previous_euler: np.ndarray | None) -> SolvedChunk:
+    """Root positions and Euler angles at `instants`: the take's frames around them turned into
+    character space, solved to rotations, slerped to each instant and written as angles that
+    continue from `previous_euler` (the last frame of the chunk before)."""
+    times = take.times
+    before, fraction = _brackets(times, instants)
+    first, last = before[0], min(before[-1] + 1, len(times) - 1)
+    character = to_character(take.positions[first:last + 1], rotation, floor, scale)
+    local = local_rotations(global_rotations(character, offsets[:JOINT_COUNT], hinges[first:last + 1]),
+                            profile.parents)
+    quats = matrix_to_quat(local)
+    at_before, at_after = before - first, np.minimum(before + 1, len(times) - 1) - first
+    blended = slerp(quats[at_before], quats[at_after], fraction[:, None])
+    root = character[at_before, 0] + (character[at_after, 0] - character[at_before, 0]) * fraction[:, None]
+    euler = continuous_euler(matrix_to_euler(quat_to_matrix(blended), profile.rotation_order), previous_euler)
+    joints = character[at_before] + (character[at_after] - character[at_before]) * fraction[:, None, None]
+    return SolvedChunk(root, euler, first + at_before, first + at_after, fraction, joints)
+
+
+def chunk_errors(states: np.ndarray, chunk: SolvedChunk, root: np.ndarray, euler: np.ndarray,
+                 offsets: np.ndarray, profile: BvhProfile, scale: float) -> np.ndarray:
+    """(n, 20) millimetres between forward kinematics of the numbers written and the take's
+    joints at the same instants, NaN where either frame around an instant was not Tracked."""
+    order = profile.rotation_order
+    rebuilt = forward_kinematics(root, euler_to_matrix(euler, order), offsets, profile.parents)[:, :JOINT_COUNT]
+    measured = ((states[chunk.source_before] == TrackingState.TRACKED)
+                & (states[chunk.source_after] == TrackingState.TRACKED))
+    error = np.linalg.norm(rebuilt - chunk.character, axis=-1) * (1000.0 / scale)
+    return np.where(measured, error, np.nan)

@@ -351,39 +351,109 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
                transition: float | str = "auto", align: bool = True, step: float = THESIS_STEP,
                tolerance: float = THESIS_TOLERANCE, keep_ends: bool = False) -> JoinResult:
     """One take of `takes` in order with transitions between them (see the module notes).
-    Inputs are not changed. InputError for takes that cannot be joined."""
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}", hint=f"choose one of {', '.join(METHODS)}")
-    if transition != "auto":
-        transition = float(transition)
-        if not (np.isfinite(transition) and transition >= 0):
-            raise InputError(f"the transition length {transition} must be >= 0 seconds (or auto)")
-        if method == "thesis":
-            raise InputError("the thesis method's length comes from its step and tolerance",
-                             hint="leave --transition out, or set --step and --tolerance")
+    Inputs are not changed. InputError for takes that cannot be joined.
+
+    The steps: check the options and the takes, leave out lost-track ends at the seams, place
+    every take in the output's levelled space, then lay the takes end to end with a transition
+    made at each seam."""
+    transition = _check_options(method, transition)
     names = list(names) if names is not None else [f"take {i + 1}" for i in range(len(takes))]
     layout = _check(takes, names, method)
     align = align and method != "thesis"
     keep_ends = keep_ends or method == "thesis"      # the thesis played its takes as they were
-    # (first, stop) of the frames of each take that are used: lost-track ends at seams left out.
+    used = used_frames(takes, keep_ends)
+    originals, takes = takes, [_frames(take, first, stop) for take, (first, stop) in zip(takes, used)]
+    out_rotation = camera_to_character_rotation(takes[0].gravity())
+    placed, alignments = place_takes(takes, layout, align, out_rotation)
+
+    piece_times, piece_positions, piece_states, ranges, transitions = [], [], [], [], []
+    frame = 0
+    clock = 0.0
+    for index, take in enumerate(takes):
+        if index > 0:
+            seam = seam_transition(method, transition, takes[index - 1], placed[index - 1], take,
+                                   placed[index], layout, step, tolerance)
+            count, interval = len(seam.levelled), seam.frame_interval
+            if count:
+                states = np.where(layout, TrackingState.INFERRED, TrackingState.NOT_TRACKED)
+                positions = unlevel(seam.levelled, out_rotation)
+                positions[:, ~layout] = 0.0
+                piece_times.append(clock + interval * np.arange(1, count + 1))
+                piece_positions.append(positions)
+                piece_states.append(np.broadcast_to(states.astype(np.uint8), (count, JOINT_COUNT)))
+                ranges.append({"kind": "synthetic", "first": frame, "last": frame + count - 1,
+                               "method": method, "duration_s": (count + 1) * interval,
+                               "between": [index - 1, index],
+                               "pose_distance_m": float(seam.pose_distances.max())})
+                frame += count
+            transitions.append(Transition(method, count, (count + 1) * interval,
+                                          float(seam.pose_distances.max()),
+                                          float(seam.pose_distances.mean()), alignments[index]))
+            clock += (count + 1) * interval
+        time_shift = clock - take.times[0]
+        piece_times.append(take.times + time_shift)
+        alignment = alignments[index]
+        piece_positions.append(take.positions if index == 0 or not align
+                               else take.positions @ alignment.matrix.T + alignment.offset)
+        piece_states.append(take.states)
+        first, stop = used[index]
+        entry = {"kind": "real", "first": frame, "last": frame + len(take) - 1,
+                 "source": names[index], "source_frames": [first, stop - 1],
+                 "time_shift_s": float(time_shift)}
+        if first or stop < len(originals[index]):
+            entry["lost_track_frames_left_out"] = [first, len(originals[index]) - stop]
+        if align and index > 0:
+            entry["alignment"] = alignment.record()
+        ranges.append(entry)
+        frame += len(take)
+        clock = float(take.times[-1] + time_shift)
+
+    meta = joined_meta(takes[0], names, method, align, transition, step, tolerance, ranges)
+    joined = Take(np.concatenate(piece_times), np.concatenate(piece_positions),
+                  np.concatenate(piece_states), meta)
+    return JoinResult(joined, transitions)
+
+
+def _check_options(method: str, transition: float | str) -> float | str:
+    """The transition length as join_takes uses it ("auto" or seconds); InputError for an
+    unknown method or a length that cannot be."""
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}", hint=f"choose one of {', '.join(METHODS)}")
+    if transition == "auto":
+        return transition
+    transition = float(transition)
+    if not (np.isfinite(transition) and transition >= 0):
+        raise InputError(f"the transition length {transition} must be >= 0 seconds (or auto)")
+    if method == "thesis":
+        raise InputError("the thesis method's length comes from its step and tolerance",
+                         hint="leave --transition out, or set --step and --tolerance")
+    return transition
+
+
+def used_frames(takes: list[Take], keep_ends: bool) -> list[tuple[int, int]]:
+    """(first, stop) of the frames of each take that are joined: lost-track ends at the seams
+    left out unless `keep_ends` (the first take's start and the last take's end always stay)."""
     used = []
     for index, take in enumerate(takes):
         head, tail = (0, 0) if keep_ends else lost_track_ends(take)
         used.append((head if index > 0 else 0, len(take) - (tail if index < len(takes) - 1 else 0)))
-    originals, takes = takes, [_frames(t, a, b) for t, (a, b) in zip(takes, used)]
+    return used
 
-    out_rotation = camera_to_character_rotation(takes[0].gravity())
-    # Each take filled (NotTracked joints from their neighbours) and placed in the output's
-    # levelled space; `placed_camera` is the rigid motion applied to its camera positions.
+
+def place_takes(takes: list[Take], layout: np.ndarray, align: bool,
+                out_rotation: np.ndarray) -> tuple[list[np.ndarray], list[Alignment]]:
+    """Each take filled (NotTracked joints from their neighbours) and placed in the output's
+    levelled space, with the rigid motion applied to its camera positions: the first take as it
+    is, each next one turned and shifted onto the end of the one before (when `align`)."""
     placed, alignments = [], []
-    floor0 = None
+    first_floor = None
     for index, take in enumerate(takes):
         filled = take.positions.copy()
         fill_untracked(take.times, filled, take.states)
         own_rotation = camera_to_character_rotation(take.gravity())
         own = level(filled, own_rotation)
         if index == 0:
-            floor0 = _take_floor(own, take.states)
+            first_floor = _take_floor(own, take.states)
             placed.append(own)
             alignments.append(Alignment())
             continue
@@ -397,87 +467,71 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
         use = seen if seen.sum() >= 3 else layout
         yaw, shift = best_yaw_and_shift(previous_end[use], own[0][use])
         floor = _take_floor(own, take.states)
-        if np.isfinite(floor) and np.isfinite(floor0):
-            shift[1] = floor0 - floor
+        if np.isfinite(floor) and np.isfinite(first_floor):
+            shift[1] = first_floor - floor
         turn = yaw_matrix(yaw)
         placed.append(own @ turn.T + shift)
         # camera p -> levelled (own) -> turned and shifted -> camera of the first take.
         matrix = out_rotation.T @ turn @ own_rotation
         alignments.append(Alignment(np.degrees(yaw), shift, matrix, out_rotation.T @ shift))
+    return placed, alignments
 
-    pieces_t, pieces_p, pieces_s, ranges, transitions = [], [], [], [], []
-    frame = 0
-    clock = 0.0
-    for index, take in enumerate(takes):
-        if index > 0:
-            prev_take, prev_placed = takes[index - 1], placed[index - 1]
-            intervals = [d for d in (_frame_interval(prev_take.times), _frame_interval(take.times)) if d]
-            dt = min(intervals) if intervals else DEFAULT_FRAME_INTERVAL
-            a_end, b_start = prev_placed[-1], placed[index][0]
-            if method == "thesis":
-                synthetic = thesis_path(a_end, b_start, step, tolerance)
-                count = len(synthetic)
-            else:
-                if transition == "auto":
-                    wa = _window(prev_take.times, True, AUTO_SPEED_WINDOW)
-                    wb = _window(take.times, False, AUTO_SPEED_WINDOW)
-                    length = auto_length(prev_placed[wa], prev_take.times[wa], placed[index][wb], take.times[wb])
-                else:
-                    length = transition
-                count = max(0, int(round(length / dt)) - 1)
-                s = np.arange(1, count + 1) / (count + 1)
-                duration = (count + 1) * dt
-                if count == 0:
-                    synthetic = np.zeros((0, JOINT_COUNT, 3))
-                elif method == "linear":
-                    synthetic = a_end + ease(s)[:, None, None] * (b_start - a_end)
-                else:
-                    wa = _window(prev_take.times, True, SKELETON_WINDOW)
-                    wb = _window(take.times, False, SKELETON_WINDOW)
-                    whole = (np.concatenate([prev_placed, placed[index]]),
-                             np.concatenate([prev_take.states, take.states]))
-                    synthetic = rotation_transition(
-                        method, prev_take.times[wa], prev_placed[wa], prev_take.states[wa],
-                        take.times[wb], placed[index][wb], take.states[wb], s, duration, whole)
-            distances = np.linalg.norm(b_start - a_end, axis=-1)[layout]
-            if count:
-                times = clock + dt * np.arange(1, count + 1)
-                states = np.where(layout, TrackingState.INFERRED, TrackingState.NOT_TRACKED)
-                positions = unlevel(synthetic, out_rotation)
-                positions[:, ~layout] = 0.0
-                pieces_t.append(times)
-                pieces_p.append(positions)
-                pieces_s.append(np.broadcast_to(states.astype(np.uint8), (count, JOINT_COUNT)))
-                ranges.append({"kind": "synthetic", "first": frame, "last": frame + count - 1,
-                               "method": method, "duration_s": (count + 1) * dt,
-                               "between": [index - 1, index],
-                               "pose_distance_m": float(distances.max())})
-                frame += count
-            transitions.append(Transition(method, count, (count + 1) * dt, float(distances.max()),
-                                          float(distances.mean()), alignments[index]))
-            clock += (count + 1) * dt
-        shift_t = clock - take.times[0]
-        pieces_t.append(take.times + shift_t)
-        a = alignments[index]
-        pieces_p.append(take.positions if index == 0 or not align
-                        else take.positions @ a.matrix.T + a.offset)
-        pieces_s.append(take.states)
-        first, stop = used[index]
-        entry = {"kind": "real", "first": frame, "last": frame + len(take) - 1,
-                 "source": names[index], "source_frames": [first, stop - 1],
-                 "time_shift_s": float(shift_t)}
-        if first or stop < len(originals[index]):
-            entry["lost_track_frames_left_out"] = [first, len(originals[index]) - stop]
-        if align and index > 0:
-            entry["alignment"] = a.record()
-        ranges.append(entry)
-        frame += len(take)
-        clock = float(take.times[-1] + shift_t)
 
+@dataclass
+class Seam:
+    """The made-up frames between two takes."""
+
+    levelled: np.ndarray        # (k, 20, 3) positions in the output's levelled space
+    frame_interval: float       # seconds between them (and from the real frames either side)
+    pose_distances: np.ndarray  # metres: each tracked joint's distance between the two poses
+
+
+def seam_transition(method: str, transition: float | str, previous_take: Take,
+                    previous_placed: np.ndarray, take: Take, placed: np.ndarray,
+                    layout: np.ndarray, step: float, tolerance: float) -> Seam:
+    """The transition from the last frame of `previous_take` to the first of `take` (their
+    placed positions given): at the finer of their frame intervals, as long as `transition`
+    says (or the thesis's step and tolerance)."""
+    intervals = [d for d in (_frame_interval(previous_take.times), _frame_interval(take.times)) if d]
+    interval = min(intervals) if intervals else DEFAULT_FRAME_INTERVAL
+    last_pose, first_pose = previous_placed[-1], placed[0]
+    distances = np.linalg.norm(first_pose - last_pose, axis=-1)[layout]
+    if method == "thesis":
+        return Seam(thesis_path(last_pose, first_pose, step, tolerance), interval, distances)
+    if transition == "auto":
+        previous_window = _window(previous_take.times, True, AUTO_SPEED_WINDOW)
+        next_window = _window(take.times, False, AUTO_SPEED_WINDOW)
+        length = auto_length(previous_placed[previous_window], previous_take.times[previous_window],
+                             placed[next_window], take.times[next_window])
+    else:
+        length = transition
+    count = max(0, int(round(length / interval)) - 1)
+    share = np.arange(1, count + 1) / (count + 1)
+    duration = (count + 1) * interval
+    if count == 0:
+        synthetic = np.zeros((0, JOINT_COUNT, 3))
+    elif method == "linear":
+        synthetic = last_pose + ease(share)[:, None, None] * (first_pose - last_pose)
+    else:
+        previous_window = _window(previous_take.times, True, SKELETON_WINDOW)
+        next_window = _window(take.times, False, SKELETON_WINDOW)
+        whole = (np.concatenate([previous_placed, placed]),
+                 np.concatenate([previous_take.states, take.states]))
+        synthetic = rotation_transition(
+            method, previous_take.times[previous_window], previous_placed[previous_window],
+            previous_take.states[previous_window], take.times[next_window], placed[next_window],
+            take.states[next_window], share, duration, whole)
+    return Seam(synthetic, interval, distances)
+
+
+def joined_meta(first_take: Take, names: list[str], method: str, align: bool,
+                transition: float | str, step: float, tolerance: float, ranges: list[dict]) -> dict:
+    """The joined take's meta: the first take's sensor, gravity and start, how it was joined
+    and its ranges."""
     meta: dict = {}
     for key in ("gravity", "sensor", "start_offset"):
-        if takes[0].meta.get(key) is not None:
-            meta[key] = takes[0].meta[key]
+        if first_take.meta.get(key) is not None:
+            meta[key] = first_take.meta[key]
     meta["joined"] = {"method": method, "align": bool(align),
                       "transition": transition if transition == "auto" else float(transition),
                       "sources": list(names)}
@@ -485,5 +539,4 @@ def join_takes(takes: list[Take], names: list[str] | None = None, method: str = 
         meta["joined"].update(step=float(step), tolerance_m=float(tolerance),
                               max_frames=THESIS_MAX_FRAMES)
     meta["ranges"] = ranges
-    joined = Take(np.concatenate(pieces_t), np.concatenate(pieces_p), np.concatenate(pieces_s), meta)
-    return JoinResult(joined, transitions)
+    return meta
