@@ -224,3 +224,28 @@ def test_a_full_disk_keeps_the_take_valid_and_refuses_new_ones(small_disk):
         assert not list((small_disk / "spool" / "takes").glob("*/.*.part"))
     finally:
         assert service.stop() == 0, service.text()
+
+
+def test_without_its_sensor_the_service_tells_systemd_it_is_up_and_waits(tmp_path):
+    # A kiosk booted with the Kinect unplugged: READY=1 must still come (or systemd restarts it
+    # every TimeoutStartSec), the watchdog is pinged while it waits, and ctl can ask why.
+    notify = Notifications(tmp_path)
+    service = Service(tmp_path / "spool", "kinect",
+                      env={"NOTIFY_SOCKET": str(notify.path), "WATCHDOG_USEC": "400000"})
+    try:
+        deadline = time.monotonic() + 60
+        while "READY=1" not in notify.messages and time.monotonic() < deadline:
+            assert service.proc.poll() is None, service.text()
+            time.sleep(0.1)
+        status = service.client.status()
+        if status["state"] != "sensor-lost":
+            pytest.skip("a Kinect is plugged into this machine")
+        assert "READY=1" in notify.messages, service.text()
+        assert any(m.startswith("STATUS=sensor-lost") for m in notify.messages)
+        pings = notify.messages.count("WATCHDOG=1")
+        time.sleep(1.0)
+        assert notify.messages.count("WATCHDOG=1") > pings
+        assert "Kinect" in status["message"]
+    finally:
+        service.stop()
+        notify.close()

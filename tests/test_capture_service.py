@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from capture_helpers import PrimedCtl, Service, ctl, scene, tracked_well, wait_for
+from capture_scenes import handover_render
 from other_user import python_for
 
 from kiosk_mocap.capture.client import ServiceError, decode_silhouette
@@ -288,3 +289,33 @@ def test_auto_mode_records_a_visit_from_standing_still_to_leaving(service):
     seen = take.states[:, JOINT_INDEX["HipCenter"]] != TrackingState.NOT_TRACKED
     assert abs(hip[seen][0, 0]) < 0.3
     assert not seen[-1] or hip[-1, 0] > 0.5
+
+
+def test_takes_of_two_people_never_merge(tmp_path):
+    # The first person is recorded in auto mode; a second steps in beside them and stays when
+    # the first leaves: the first take holds only the first person, and the second person gets
+    # a take of their own.
+    folder = handover_render(tmp_path / "handover")
+    first_truth = read_take(folder / "truth.xml").positions[:, JOINT_INDEX["HipCenter"]]
+    second_truth = read_take(folder / "truth-second.xml").positions[:, JOINT_INDEX["HipCenter"]]
+    first_at, second_at = first_truth[100], second_truth[250]      # both standing
+
+    def towards_second(hips):           # 0 where the first person stands, 1 at the second
+        axis = second_at - first_at
+        return (hips - first_at) @ axis / (axis @ axis)
+
+    service = Service(tmp_path / "spool", f"replay:{folder}", "--auto")
+    try:
+        service.wait_streaming()
+        with service.client.subscribe(hz=10) as events:
+            takes = [wait_for(events, lambda e: e["event"] == "take", timeout_s=90,
+                              what=f"auto take {k + 1}") for k in range(2)]
+    finally:
+        service.stop()
+    assert [t["status"] for t in takes] == ["finished", "finished"], takes
+    assert takes[0]["id"] != takes[1]["id"]
+    for event, side in zip(takes, (lambda s: s < 0.5, lambda s: s > 0.5)):
+        take = read_take(service.spool / event["path"])
+        seen = take.states[:, JOINT_INDEX["HipCenter"]] != TrackingState.NOT_TRACKED
+        where = towards_second(take.positions[seen, JOINT_INDEX["HipCenter"]])
+        assert seen.sum() >= 15 and side(where).all(), (event, where.min(), where.max())

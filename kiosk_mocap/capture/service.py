@@ -313,8 +313,7 @@ class CaptureService:
         self._check_space(now)
         self._publish(tracked, now)
         self.watchdog.ping()
-        if not self._ready_sent:
-            self._ready_sent = sd_notify("READY=1")
+        self._announce_ready()
 
     def _follow_person(self, person: int, now: float) -> None:
         if person != self._person:
@@ -381,6 +380,16 @@ class CaptureService:
         log.info("%s: %s%s", state, message, f" [{take}]" if take else "")
         if state in ("waiting", "ready", "recording", "sensor-lost", "error"):
             sd_notify(f"STATUS={state}: {message}")
+        if state == "sensor-lost":
+            self._announce_ready()
+
+    def _announce_ready(self) -> None:
+        # Ready once the first frame is tracked, or once it is known that no sensor is there:
+        # the socket answers either way (ctl, the app and doctor can say what is wrong), and a
+        # kiosk booted without its Kinect must not be restarted by systemd every
+        # TimeoutStartSec while it waits for one.
+        if not self._ready_sent:
+            self._ready_sent = sd_notify("READY=1")
 
     def _begin_countdown(self, countdown_s: float, duration_s: float | None,
                          auto: bool = False) -> None:
