@@ -14,10 +14,12 @@ SCRIPT = Path(__file__).resolve().parents[1] / "handoff" / "maya" / "kinect_xml_
 
 def add_parser(subparsers, name):
     p = subparsers.add_parser(
-        name, help="write the Maya script that imports takes as keyed spheres",
+        name, help="write the Maya script that imports takes as a keyed skeleton or spheres",
         description="Write KinectXMLToMaya for kiosk-mocap takes: run it in Maya's Script Editor "
-                    "(a window: choose a take, Import) or as `mayapy SCRIPT TAKE.xml [OUT.ma]`. "
-                    "It needs only Maya's Python. For a keyed HumanIK skeleton instead, use "
+                    "(a window: choose a take, a joint skeleton with HumanIK names or blue "
+                    "spheres, Import) or as `mayapy SCRIPT [--spheres] TAKE.xml [OUT.ma]`. The "
+                    "skeleton has the rest pose and rotations of `kiosk-mocap convert`'s BVH. It "
+                    "needs only Maya's Python. To open a file instead, use "
                     "`kiosk-mocap convert TAKE.xml -o TAKE.ma`.")
     p.add_argument("-o", "--output", required=True, metavar="FILE", help="the script to write (.py)")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
@@ -29,5 +31,5 @@ def run(args: argparse.Namespace) -> int:
     refuse_to_overwrite(out, args.force)
     with atomic_output(out, "wb") as stream, open(SCRIPT, "rb") as script:
         shutil.copyfileobj(script, stream)
-    print(f"wrote {out}: in Maya, source it from the Script Editor, or run mayapy {out.name} TAKE.xml")
+    print(f"wrote {out}: in Maya, source it from the Script Editor, or run mayapy {out.name} [--spheres] TAKE.xml")
     return 0

@@ -1,6 +1,9 @@
 """The Maya script (kiosk-mocap maya-script): only the standard library and Maya, and its
-Maya-free functions give the same numbers as our own reader and converter. Its maya.cmds layer
-is not tested here (no Maya)."""
+Maya-free functions give the same numbers as our own reader and converter: the take as our
+reader reads it, the spheres where the converter puts the joints, and the joint skeleton with
+the rest offsets, root positions and rotations of our humanik BVH, whose forward kinematics
+(written here with scipy's rotations) poses the BVH's joints. Its maya.cmds layer is not tested
+here (no Maya)."""
 
 import ast
 import importlib.util
@@ -10,14 +13,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from kiosk_mocap.convert import convert_take
 from kiosk_mocap.formats import kinect_xml, msrc12
-from kiosk_mocap.skeleton import JOINT_COUNT
+from kiosk_mocap.formats.bvh import read_bvh
+from kiosk_mocap.formats.bvh_write import HUMANIK_NAMES, PROFILES
+from kiosk_mocap.handoff.maya_ascii import rotate_order, time_unit
+from kiosk_mocap.handoff.rig import rig_from_bvh
+from kiosk_mocap.motion.solve import FULL_RIG
+from kiosk_mocap.motion.timing import COMMON_RATES
+from kiosk_mocap.skeleton import JOINT_COUNT, TrackingState
 
-from bvh_check import expected_joints
+from bvh_check import expected_joints, kinect_joints_from_bvh
+from realdata import DATA
+from synthetic import rigid_take
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
+# A tilted sensor (its take's sidecar says so): both the script and convert level the take.
+TILTED = [0.08, -0.98, 0.15]
+# The BVH prints 4 decimals (cm, degrees); the script keeps its numbers unrounded.
+PRINTED = 5e-5
 
 
 @pytest.fixture(scope="module")
@@ -80,11 +95,13 @@ def test_sphere_keys_are_the_converter_s_character_space(script, tmp_path):
     # converter's (its positions after filling, in its character space, in cm).
     _, maya = script
     take = msrc12.read_msrc12(DATA / "msrc12" / "P2_1_4_p07.csv")
+    assert (take.states == TrackingState.NOT_TRACKED).any()
+    take.meta["gravity"] = TILTED
     path = tmp_path / "take.xml"
     kinect_xml.write_take(take, path)
     take = kinect_xml.read_take(path)
     times, positions, states = maya.read_take(str(path))
-    keys = maya.sphere_keys(times, positions, states, fps=30.0)
+    keys = maya.sphere_keys(times, positions, states, fps=30.0, gravity=maya.read_gravity(str(path)))
     report = convert_take(take, tmp_path / "take.bvh")    # fills take.positions in place
     expected = expected_joints(take, report)
     for j, name in enumerate(maya.JOINT_NAMES):
@@ -93,3 +110,99 @@ def test_sphere_keys_are_the_converter_s_character_space(script, tmp_path):
     frames = np.array([f for f, _ in keys["Head"]["translateY"]])
     np.testing.assert_allclose(frames, 1 + take.times * 30.0)
     assert len(keys) == JOINT_COUNT and maya.frame_rate(times) == 30.0
+
+
+def test_the_script_s_tables_are_the_package_s(script):
+    _, maya = script
+    assert list(maya.RIG_PARENTS) == list(FULL_RIG)
+    assert maya.HUMANIK_NAMES == tuple(HUMANIK_NAMES[node] for node in range(len(FULL_RIG)))
+    assert maya.ROTATION_ORDER == PROFILES["humanik"].rotation_order
+    assert maya.MAYA_ROTATE_ORDER == rotate_order(maya.ROTATION_ORDER)
+    assert maya.COMMON_RATES == COMMON_RATES
+    for rate in COMMON_RATES:
+        if rate in maya.MAYA_TIME_UNITS:
+            assert maya.MAYA_TIME_UNITS[rate] == time_unit(rate)
+        else:
+            with pytest.raises(Exception):
+                time_unit(rate)
+
+
+def script_pose(skeleton):
+    """(frames, 20, 3) the Kinect joints by forward kinematics of the script's keys, the way
+    Maya poses a joint with jointOrient zero: translate, then rotate in order yxz."""
+    names = [name for name, _, _ in skeleton["joints"]]
+    curves = {(joint, attribute): np.array(values) for joint, attribute, values in skeleton["curves"]}
+    frames = len(skeleton["frames"])
+    positions = np.zeros((frames, len(names), 3))
+    rotations = []
+    for joint, (_, parent, offset) in enumerate(skeleton["joints"]):
+        angles = np.stack([curves[joint, "rotate" + axis] for axis in "ZXY"], axis=1)
+        local = Rotation.from_euler("ZXY", angles, degrees=True)
+        if parent < 0:
+            positions[:, joint] = np.stack([curves[joint, "translate" + a] for a in "XYZ"], axis=1) + offset
+            rotations.append(local)
+        else:
+            positions[:, joint] = positions[:, parent] + rotations[parent].apply(offset)
+            rotations.append(rotations[parent] * local)
+    return positions[:, [names.index(HUMANIK_NAMES[j]) for j in range(JOINT_COUNT)]]
+
+
+def _synthetic_take():
+    take, _ = rigid_take(frames=150, seed=7, hinges=True)
+    return take
+
+
+def _real_take():
+    # Joints NotTracked for a while, on a tilted sensor.
+    take = msrc12.read_msrc12(DATA / "msrc12" / "P2_1_4_p07.csv")
+    take.meta["gravity"] = TILTED
+    return take
+
+
+@pytest.mark.parametrize("make_take", [_synthetic_take, _real_take], ids=["synthetic", "msrc12"])
+def test_the_skeleton_is_the_humanik_bvh_s(script, tmp_path, make_take):
+    _, maya = script
+    path = tmp_path / "take.xml"
+    kinect_xml.write_take(make_take(), path)
+    take = kinect_xml.read_take(path)
+    report = convert_take(take, tmp_path / "take.bvh")     # fills take.positions in place
+    rig = rig_from_bvh(read_bvh(tmp_path / "take.bvh"))
+    times, positions, states = maya.read_take(str(path))
+    skeleton = maya.skeleton_keys(times, positions, states, maya.read_gravity(str(path)))
+
+    # The hierarchy, names and rest offsets (cm) of the BVH.
+    assert [name for name, _, _ in skeleton["joints"]] == list(rig.names)
+    assert [parent for _, parent, _ in skeleton["joints"]] == list(rig.parents)
+    np.testing.assert_allclose([offset for _, _, offset in skeleton["joints"]], rig.offsets, rtol=0, atol=PRINTED)
+    # The frames and every curve: the root's translation, each joint's rotation.
+    assert skeleton["fps"] == report.fps == 30
+    assert skeleton["frames"] == list(range(1, rig.frame_count + 1))
+    curves = {(joint, attribute): values for joint, attribute, values in skeleton["curves"]}
+    assert len(curves) == 3 + 3 * len(rig.names)
+    root = np.stack([curves[0, "translate" + axis] for axis in "XYZ"], axis=1)
+    np.testing.assert_allclose(root, rig.root, rtol=0, atol=PRINTED)
+    for joint in range(len(rig.names)):
+        angles = np.stack([curves[joint, "rotate" + axis] for axis in rig.rotation_order], axis=1)
+        np.testing.assert_allclose(angles, rig.euler[:, joint], rtol=0, atol=2 * PRINTED)
+    # Posed, the skeleton's joints are the BVH's (to 0.01 mm), and for the take a fixed skeleton
+    # made, where the take's joints are (to 1 mm: the converter's accuracy on it).
+    posed = script_pose(skeleton)
+    bvh_joints, _ = kinect_joints_from_bvh(tmp_path / "take.bvh")
+    np.testing.assert_allclose(posed, bvh_joints, rtol=0, atol=1e-3)
+    if make_take is _synthetic_take:
+        np.testing.assert_allclose(posed, expected_joints(take, report), rtol=0, atol=0.1)
+
+
+def test_a_skeleton_needs_every_joint_seen(script, tmp_path):
+    _, maya = script
+    take = _synthetic_take()
+    take.states[:, 7] = TrackingState.NOT_TRACKED
+    path = tmp_path / "take.xml"
+    kinect_xml.write_take(take, path)
+    times, positions, states = maya.read_take(str(path))
+    with pytest.raises(maya.TakeError, match="never tracked in the take: HandLeft .*as spheres"):
+        maya.skeleton_keys(times, positions, states)
+    assert len(maya.sphere_keys(times, positions, states, 30)) == JOINT_COUNT   # spheres still can
+    (tmp_path / "take.json").write_text("{not json")
+    with pytest.raises(maya.TakeError, match="take.json: the take's sidecar cannot be read"):
+        maya.read_gravity(str(path))
