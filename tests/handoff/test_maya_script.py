@@ -206,3 +206,13 @@ def test_a_skeleton_needs_every_joint_seen(script, tmp_path):
     (tmp_path / "take.json").write_text("{not json")
     with pytest.raises(maya.TakeError, match="take.json: the take's sidecar cannot be read"):
         maya.read_gravity(str(path))
+
+
+def test_outside_maya_it_says_where_it_runs(script, tmp_path):
+    path, _ = script
+    for args in ([], [str(DATA / "thesis_appendix_a.xml")]):
+        done = subprocess.run([sys.executable, str(path), *args], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 1 and "this script runs in Maya" in done.stderr and "Traceback" not in done.stderr
+    done = subprocess.run([sys.executable, str(path), str(tmp_path / "missing.xml")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "missing.xml: cannot read the file" in done.stderr

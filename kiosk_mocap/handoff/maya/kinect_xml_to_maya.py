@@ -740,6 +740,8 @@ def sphere_keys(times, positions, states, fps, gravity=None):
 # --------------------------------------------------------------------------- Maya (not tested outside Maya)
 
 MODES = ("skeleton", "spheres")
+NOT_IN_MAYA = ("this script runs in Maya: source it from Maya's Script Editor, or run it with "
+               "Maya's own Python (mayapy kinect_xml_to_maya.py TAKE.xml)\n")
 
 
 def _scene_name(path):
@@ -866,7 +868,11 @@ def main(argv):
     except TakeError as exc:
         sys.stderr.write(str(exc) + "\n")
         return 2
-    import maya.standalone
+    try:
+        import maya.standalone
+    except ImportError:
+        sys.stderr.write(NOT_IN_MAYA)
+        return 1
     maya.standalone.initialize(name="python")
     from maya import cmds
     try:
@@ -883,4 +889,8 @@ def main(argv):
 if __name__ == "__main__":
     if len(sys.argv) > 1:
         sys.exit(main(sys.argv))
-    show_window()
+    try:
+        show_window()
+    except ImportError:
+        sys.stderr.write(NOT_IN_MAYA)
+        sys.exit(1)
