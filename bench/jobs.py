@@ -6,16 +6,25 @@ It writes `--takes` takes of 20-60 s of real Kinect motion (the MSRC-12 sequence
 ../shared/data/msrc12 played one after another, each take starting from another sequence) with
 the live TakeWriter, then, in the same run:
 
-- direct: `read_take` + `convert_take` for every take, one after another in this process (the
-  work a convert job does, nothing around it);
+- direct: the convert job's own build function (`read_take`, then `write_output` for every
+  profile, each file written atomically and fsynced as `convert -o` writes it) for every take,
+  one after another in this process, into a plain folder: the work a convert job does and
+  nothing around it. It runs before and after the 1-worker run and the two are averaged, so a
+  machine that gets busier or quieter during the run does not count as queue overhead.
 - queue, 1 worker and 2 workers: `kiosk-mocap worker` processes on a fresh SQLite queue, already
   started; every take handed over with `take_finished` (as the capture service does), timed until
-  the ledger says every job is done (each output stored, published with its manifest, fsynced).
+  the ledger says every job is done (each result stored, the take's folder published whole with
+  its manifest, durable on the disk).
 
-It prints jobs per second for each, the queue's overhead per job against the direct conversion
-(target under 5%), and the speed-up of the second worker (target at least 1.7x on 2 cores),
-with the medians of the per-job times. The load average is printed before and after: the
-speed-up needs two idle cores.
+The queue's overhead is what a job costs beyond that direct conversion: planning it, the
+ledger, taking the message, hashing the outputs, the manifest, the barrier that makes the
+folder durable and the renames. It is printed two ways: end to end, (1-worker total - direct
+total) / takes; and paired within each job, the job's time in the worker minus its own
+conversion (the build, timed by the worker) plus the median gap between one job's end and the
+next one's start in a worker, which no change in the machine's load can fake. The target
+(under 5% of a direct conversion) is checked on the end-to-end figure. Also printed: jobs per
+second and the speed-up of the second worker (target at least 1.7x on 2 cores), with the load
+average before and after.
 """
 
 from __future__ import annotations
@@ -35,8 +44,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from kiosk_mocap.convert import convert_take  # noqa: E402
-from kiosk_mocap.formats.kinect_xml import TakeWriter, read_take  # noqa: E402
+from kiosk_mocap.formats.kinect_xml import TakeWriter  # noqa: E402
 from kiosk_mocap.formats.msrc12 import read_msrc12  # noqa: E402
 
 MSRC = ROOT / ".." / "shared" / "data" / "msrc12"
@@ -68,21 +76,22 @@ def write_takes(spool: Path, count: int, seed: int = 0) -> list[Path]:
 
 
 def direct(paths: list[Path], profiles: list[str], out: Path) -> tuple[float, list[float]]:
+    """The convert job's build, called in a loop: the same functions and the same files."""
+    from kiosk_mocap.jobs.kinds import KINDS
     out.mkdir()
+    settings = {"profiles": profiles, "units": "cm", "formats": ["bvh"]}
     each = []
     start = time.perf_counter()
     for path in paths:
         t0 = time.perf_counter()
-        take = read_take(path)
-        for profile in profiles:
-            copy = type(take)(take.times, take.positions.copy(), take.states.copy(), dict(take.meta))
-            convert_take(copy, out / f"{path.stem}.{profile}.bvh", profile=profile, source=str(path))
+        KINDS["convert"].build([path], path.stem, settings, out)
         each.append(time.perf_counter() - t0)
     return time.perf_counter() - start, each
 
 
 def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, profiles: list[str],
-                  name: str) -> tuple[float, list[float]]:
+                  name: str) -> tuple[float, list[dict]]:
+    """Seconds from handing the first take over to the last job done, and the jobs' records."""
     run = workdir / name
     run.mkdir()
     config = run / "config.toml"
@@ -103,16 +112,14 @@ def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, p
         jobs = Jobs.open(spool=spool)
         _wait(lambda: len(jobs.queue.workers()) == workers, 60)
         time.sleep(1.0)    # the consumers poll the queue from here on
-        start = time.perf_counter()
+        start = time.time()
         for path in paths:
             take_finished(None, spool, path)
-        _wait(lambda: all(r["state"] == "done" for r in jobs.queue.records()), 3600, interval=0.05)
-        elapsed = time.perf_counter() - start
+        _wait(lambda: all(r["state"] == "done" for r in jobs.queue.records()), 3600, interval=0.25)
         records = jobs.queue.records()
         bad = [r for r in records if r["state"] != "done"]
         assert not bad and len(records) == len(paths), bad[:3]
-        each = [r["finished_at"] - r["started_at"] for r in records]
-        return elapsed, each
+        return max(r["finished_at"] for r in records) - start, records
     finally:
         for proc in procs:
             os.killpg(proc.pid, 2)
@@ -122,6 +129,18 @@ def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, p
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, 9)
                 proc.wait()
+
+
+def _gaps(records: list[dict]) -> list[float]:
+    """Seconds between one job's end and the next one's start, in each worker."""
+    gaps = []
+    by_worker: dict[str, list[dict]] = {}
+    for record in records:
+        by_worker.setdefault(record["worker"], []).append(record)
+    for runs in by_worker.values():
+        runs.sort(key=lambda r: r["started_at"])
+        gaps += [b["started_at"] - a["finished_at"] for a, b in zip(runs, runs[1:])]
+    return gaps or [0.0]
 
 
 def _wait(condition, timeout: float, interval: float = 0.2) -> None:
@@ -147,28 +166,36 @@ def main() -> int:
         size = sum(p.stat().st_size for p in paths)
         print(f"wrote {len(paths)} takes of 20-60 s ({size / 1e6:.0f} MB of XML) in "
               f"{time.perf_counter() - t0:.0f} s; profiles {', '.join(args.profiles)}")
-        results = {}
-        results["direct"] = direct(paths, args.profiles, workdir / "direct")
-        print(f"direct:    {results['direct'][0]:7.1f} s")
-        results["queue, 1 worker"] = through_queue(paths, spool, workdir, 1, args.profiles, "one")
-        print(f"1 worker:  {results['queue, 1 worker'][0]:7.1f} s")
-        results["queue, 2 workers"] = through_queue(paths, spool, workdir, 2, args.profiles, "two")
-        print(f"2 workers: {results['queue, 2 workers'][0]:7.1f} s")
+        load = lambda: " ".join(f"{x:.2f}" for x in os.getloadavg())  # noqa: E731
+        first = direct(paths, args.profiles, workdir / "direct")
+        print(f"direct:    {first[0]:7.1f} s  (load {load()})")
+        one, one_jobs = through_queue(paths, spool, workdir, 1, args.profiles, "one")
+        print(f"1 worker:  {one:7.1f} s  (load {load()})")
+        again = direct(paths, args.profiles, workdir / "direct-again")
+        print(f"direct:    {again[0]:7.1f} s  (again; load {load()})")
+        two, two_jobs = through_queue(paths, spool, workdir, 2, args.profiles, "two")
+        print(f"2 workers: {two:7.1f} s  (load {load()})")
         n = len(paths)
+        direct_total = (first[0] + again[0]) / 2
+        direct_each = statistics.median(first[1] + again[1])
+        job_time = lambda r: r["finished_at"] - r["started_at"]  # noqa: E731
         print()
         print(f"{'':<18} {'total s':>8} {'jobs/s':>7} {'median s/job':>13}")
-        for name, (total, each) in results.items():
+        for name, total, each in (("direct (mean)", direct_total, first[1] + again[1]),
+                                  ("queue, 1 worker", one, [job_time(r) for r in one_jobs]),
+                                  ("queue, 2 workers", two, [job_time(r) for r in two_jobs])):
             print(f"{name:<18} {total:8.1f} {n / total:7.2f} {statistics.median(each):13.3f}")
-        direct_total = results["direct"][0]
-        one, two = results["queue, 1 worker"][0], results["queue, 2 workers"][0]
         overhead = (one - direct_total) / n
+        inside = statistics.median(job_time(r) - r["build_s"] for r in one_jobs)
+        gap = statistics.median(_gaps(one_jobs))
         print()
-        print(f"queue overhead per job (1 worker against direct): {overhead * 1000:.0f} ms, "
+        print(f"queue overhead per job, end to end (1 worker against direct): {overhead * 1000:.1f} ms, "
               f"{overhead / (direct_total / n) * 100:.1f}% of a direct conversion (target under 5%)")
-        median_overhead = statistics.median(results["queue, 1 worker"][1]) - statistics.median(results["direct"][1])
-        print(f"  median job time in the worker minus median direct time: {median_overhead * 1000:.0f} ms")
+        print(f"  paired, within each job: {inside * 1000:.1f} ms in the job beside its conversion "
+              f"+ {gap * 1000:.1f} ms between jobs = {(inside + gap) * 1000:.1f} ms, "
+              f"{(inside + gap) / direct_each * 100:.1f}% of the median direct conversion")
         print(f"speed-up of the second worker: {one / two:.2f}x (target at least 1.7x on 2 cores)")
-        print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        print(f"load average after: {load()}")
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     return 0

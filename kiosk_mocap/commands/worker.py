@@ -41,10 +41,11 @@ def add_parser(subparsers, name):
 
 
 def run(args: argparse.Namespace) -> int:
-    jobs = open_jobs(args)
+    # The worker's own commits are not flushed one by one (see jobs.queue.make_huey).
+    jobs = open_jobs(args, flush_commits=False)
     # The consumer forks the job processes from its own queue; this process's threads (heartbeat,
     # reconciler) use a second connection, so no SQLite handle is ever shared across a fork.
-    monitor = Jobs.open(jobs.config, jobs.spool.root)
+    monitor = Jobs.open(jobs.config, jobs.spool.root, flush_commits=False)
     monitor.spool = jobs.spool
     job_queue._handler = lambda job_id: run_job(jobs, job_id)
     name = f"{socket.gethostname()}:{os.getpid()}"

@@ -15,7 +15,7 @@ def add_common(parser: argparse.ArgumentParser, logs: bool = False) -> None:
         add_log_level_argument(parser)
 
 
-def open_jobs(args: argparse.Namespace) -> Jobs:
+def open_jobs(args: argparse.Namespace, flush_commits: bool = True) -> Jobs:
     if getattr(args, "log_level", None):
         setup_logging(args.log_level)
-    return Jobs.open(spool=args.spool, config_path=args.config)
+    return Jobs.open(spool=args.spool, config_path=args.config, flush_commits=flush_commits)

@@ -34,10 +34,12 @@ class Jobs:
     queue: JobQueue
 
     @classmethod
-    def open(cls, config=None, spool=None, config_path=None) -> Jobs:
+    def open(cls, config=None, spool=None, config_path=None, flush_commits: bool = True) -> Jobs:
+        """`flush_commits` False: the worker's queue (see queue.make_huey)."""
         config = config if config is not None else read_config(config_path)
         where = locations(config, spool)
-        return cls(config, Spool(where.spool, where.shared), JobQueue(config.queue.url, where.state))
+        return cls(config, Spool(where.spool, where.shared),
+                   JobQueue(config.queue.url, where.state, flush_commits))
 
 
 def plan(jobs: Jobs, kind_name: str, takes: list[TakeRef], options: dict | None = None) -> dict:
@@ -48,13 +50,15 @@ def plan(jobs: Jobs, kind_name: str, takes: list[TakeRef], options: dict | None 
     if not chosen.many_takes and len(takes) != 1:
         raise InputError(f"{kind_name} takes one take a job")
     settings = chosen.settings(jobs.config, options or {})
-    fingerprints = []
+    fingerprints, seen = [], []
     for take in takes:
         path = jobs.spool.path(take.rel)
         if still_recording(path):
             raise InputError("the take is still being recorded (its sidecar says so)", path,
                              hint="wait until it is finished, or run kiosk-mocap repair on it")
-        fingerprints.append(fingerprint(path).value)
+        found = fingerprint(path)
+        fingerprints.append(found.value)
+        seen.append(found.seen())
     key = hashlib.sha256(json.dumps({"kind": kind_name, "version": chosen.version, "settings": settings,
                                      "takes": fingerprints}, sort_keys=True).encode()).hexdigest()
     if chosen.many_takes:
@@ -63,7 +67,7 @@ def plan(jobs: Jobs, kind_name: str, takes: list[TakeRef], options: dict | None 
     else:
         out = takes[0]
     return {"id": f"{out.id}-{kind_name}-{key[:8]}", "kind": kind_name, "kind_version": chosen.version,
-            "takes": [t.rel for t in takes], "fingerprints": fingerprints, "settings": settings,
+            "takes": [t.rel for t in takes], "fingerprints": fingerprints, "seen": seen, "settings": settings,
             "key": key, "take": {"id": out.id, "date": out.date, "rel": out.rel},
             "state": "queued", "attempts": 0, "error": None, "enqueued_at": time.time(),
             "finished_at": None, "worker": None}
@@ -127,6 +131,6 @@ def jobs_for_takes(config, spool: Path) -> dict[str, dict[str, str]]:
 
 def live_state(jobs: Jobs, record: dict, beats: dict) -> str:
     """The record's state, with a running job whose worker is gone shown as such."""
-    if record["state"] == "running" and beat_is_stale(beats.get(record["id"])):
+    if record["state"] == "running" and beat_is_stale(jobs.queue.running_beat(record, beats)):
         return "running (worker gone)"
     return record["state"]

@@ -1,19 +1,18 @@
 """Results built once, published whole: `outputs/<date>/<id>/` appears all at once or not at all.
 
-A job's files are built in a hidden folder and renamed to `outputs/.results/<fingerprint>/<key>/`,
+A job's files are built in a hidden folder and stored as `outputs/.results/<fingerprint>/<key>/`,
 named by the take's fingerprint and the job's key (kind, kind version, settings): the first
 run to finish stores the result, a second run of the same job (a retry, a race, the reconciler)
-finds it there and keeps its own copy out. Publishing then assembles the take's folder from the
-results of its current fingerprint (hard links, so nothing is copied twice), writes
-`manifest.json`, fsyncs every file and the folder, and swaps it into place in one rename
-(RENAME_EXCHANGE where the filesystem has it). After the swap it looks again: a result stored
-meanwhile by another worker gets the folder published once more, so the last publisher always
-sees every result.
+finds it there and keeps its own copy out. Publishing assembles the take's folder from the
+results of its current fingerprint (hard links, so nothing is copied twice) and its
+`manifest.json`; one barrier (durable.Barrier) puts all of it on the disk, then the result is
+renamed into the store and the folder swapped into place in one rename (RENAME_EXCHANGE where
+the filesystem has it). After the swap it looks again: a result stored meanwhile by another
+worker gets the folder published once more, so the last publisher always sees every result.
 """
 
 from __future__ import annotations
 
-import ctypes
 import errno
 import json
 import os
@@ -27,6 +26,7 @@ from pathlib import Path
 from .. import __version__
 from ..errors import InputError, KioskError
 from ..formats.sidecar import file_sha256
+from .durable import Barrier, exchange, fsync_path
 from .spool import Fingerprint, TakeRef
 
 RESULTS = ".results"
@@ -68,38 +68,54 @@ def result_folder(outputs: Path, fingerprint: str, key: str) -> Path:
     return outputs / RESULTS / fingerprint / key
 
 
-def store_result(outputs: Path, fingerprint: str, key: str, record: dict,
-                 build: Callable[[Path], None]) -> Path:
-    """The result folder of this job: built by `build(folder)` unless a run stored it before."""
-    final = result_folder(outputs, fingerprint, key)
-    if (final / RESULT_RECORD).is_file():
-        return final
+def build_and_publish(outputs: Path, take: TakeRef, fp: Fingerprint, key: str, record: dict,
+                      build: Callable[[Path], None], current: Callable[[], str | None]) -> bool:
+    """Store this job's result, built by `build(folder)` unless a run stored it before, and
+    publish the take's folder with it; False when the take changed (see `publish`).
+
+    The result is built in a hidden folder, hashed, and its record written; the take's new
+    folder is assembled from it; then one barrier makes all of it durable before anything is
+    renamed: the result into the store, the folder into place."""
+    final = result_folder(outputs, fp.value, key)
+    if _is_stored(final):
+        return publish(outputs, take, fp, current)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = final.parent / hidden_name(key, "tmp")
-    tmp.mkdir()
     try:
-        build(tmp)
-        files = []
-        for path in sorted(tmp.iterdir()):
-            sha, size = file_sha256(path)
-            # Read-only: a published file is a hard link to this one.
-            os.chmod(path, 0o444)
-            fsync_path(path)
-            files.append({"path": path.name, "bytes": size, "sha256": sha})
-        _write_json(tmp / RESULT_RECORD, {**record, "files": files})
-        fsync_path(tmp)
-        try:
-            os.rename(tmp, final)
-        except OSError as exc:
-            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
-                raise
-            # Another run of the same job stored it first: theirs and ours are the same result.
-        fsync_path(final.parent)
+        with Barrier(outputs) as barrier:
+            tmp.mkdir()
+            build(tmp)
+            files = []
+            for path in sorted(tmp.iterdir()):
+                sha, size = file_sha256(path)
+                # Read-only: a published file is a hard link to this one.
+                os.chmod(path, 0o444)
+                files.append({"path": path.name, "bytes": size, "sha256": sha})
+            pending = {**record, "files": files}
+            _write_json(tmp / RESULT_RECORD, pending)
+            return publish(outputs, take, fp, current, {**pending, "folder": tmp, "final": final},
+                           barrier)
     except OSError as exc:
         raise _disk_error(exc, final) from exc
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return final
+
+
+def _is_stored(folder: Path) -> bool:
+    try:
+        json.loads((folder / RESULT_RECORD).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return True
+
+
+def _store(pending: dict) -> None:
+    try:
+        os.rename(pending["folder"], pending["final"])
+    except OSError as exc:
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+            raise
+        # Another run of the same job stored it first: theirs and ours are the same result.
 
 
 def stored_results(outputs: Path, fingerprint: str) -> list[dict]:
@@ -110,11 +126,13 @@ def stored_results(outputs: Path, fingerprint: str) -> list[dict]:
     if not folder.is_dir():
         return []
     for entry in folder.iterdir():
+        if entry.name.startswith("."):
+            continue          # a result being built, not stored yet
         try:
             record = json.loads((entry / RESULT_RECORD).read_text(encoding="utf-8"))
             stamp = (entry / RESULT_RECORD).stat().st_mtime_ns
         except (OSError, ValueError):
-            continue          # a folder being built, or not ours
+            continue          # not ours
         record["folder"] = entry
         kind = record["kind"]
         if kind not in newest or (stamp, entry.name) > (newest[kind][0], newest[kind][1]["folder"].name):
@@ -137,18 +155,43 @@ def published_keys(folder: Path, fingerprint: str) -> set[str]:
     return {job["key"] for job in manifest.get("jobs", [])}
 
 
-def publish(outputs: Path, take: TakeRef, fp: Fingerprint, current: Callable[[], str | None]) -> bool:
-    """Publish the take's folder from its stored results; False when the take changed (its
-    `current()` fingerprint is another one) and this version must not be published."""
+def publish(outputs: Path, take: TakeRef, fp: Fingerprint, current: Callable[[], str | None],
+            pending: dict | None = None, barrier: Barrier | None = None) -> bool:
+    """Publish the take's folder from its stored results (and `pending`, a result built but not
+    yet stored); False when the take changed (its `current()` fingerprint is another one) and
+    this version must not be published."""
     target = outputs / take.date / take.id
-    for _ in range(10):
-        results = stored_results(outputs, fp.value)
-        keys = {r["key"] for r in results}
-        if not results or published_keys(target, fp.value) == keys:
-            return True
-        if current() != fp.value:
-            return False
-        _swap_in(target, _assemble(target, take, fp, results))
+    own = barrier is None
+    barrier = barrier or Barrier(outputs)
+    try:
+        for _ in range(10):
+            results = stored_results(outputs, fp.value)
+            if pending is not None and pending["key"] in {r["key"] for r in results}:
+                pending = None      # stored meanwhile by another run of the same job
+            if pending is not None:
+                # The newest result of its kind, as it will be once stored.
+                results = sorted([r for r in results if r["kind"] != pending["kind"]] + [pending],
+                                 key=lambda r: r["kind"])
+            elif not results or published_keys(target, fp.value) == {r["key"] for r in results}:
+                return True
+            if current() != fp.value:
+                return False
+            staging = _assemble(target, take, fp, results)
+            try:
+                barrier.sync([*staging.iterdir(), staging]
+                             + ([*pending["folder"].iterdir(), pending["folder"]] if pending else []))
+                if pending is not None:
+                    _store(pending)     # stored before the swap: the check below must find it
+                    pending = None
+                _swap_in(target, staging)
+            except BaseException:
+                shutil.rmtree(staging, ignore_errors=True)
+                raise
+    except OSError as exc:
+        raise _disk_error(exc, target) from exc
+    finally:
+        if own:
+            barrier.close()
     raise KioskError(f"{target}: the published folder kept changing while it was published",
                      hint="another worker publishes the same take; the reconciler will try again")
 
@@ -174,10 +217,6 @@ def _assemble(target: Path, take: TakeRef, fp: Fingerprint, results: list[dict])
             "files": sorted(files, key=lambda f: f["path"]),
         }
         _write_json(staging / MANIFEST, manifest)
-        fsync_path(staging)
-    except OSError as exc:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise _disk_error(exc, target) from exc
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
@@ -185,48 +224,27 @@ def _assemble(target: Path, take: TakeRef, fp: Fingerprint, results: list[dict])
 
 
 def _swap_in(target: Path, staging: Path) -> None:
-    """Put `staging` at `target` in one step; the folder that was there is removed after."""
+    """Put `staging` (durable already) at `target` in one step; the folder that was there is
+    removed after. A folder put where there was none needs no sync after its rename: a power
+    cut that loses the rename leaves no folder (the reconciler queues the job again), never a
+    partial one."""
     try:
-        try:
-            os.rename(staging, target)      # nothing there yet
-            old = None
-        except OSError as exc:
-            if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.EISDIR):
-                raise
-            old = staging
-            if not _exchange(staging, target):
-                # No RENAME_EXCHANGE (NFS, SMB): move the old folder aside, then rename the new
-                # one in; between the two renames the folder is briefly absent, never mixed.
-                old = target.parent / hidden_name(target.name, "old")
-                os.rename(target, old)
-                os.rename(staging, target)
-        fsync_path(target.parent)
+        os.rename(staging, target)      # nothing there yet
+        return
     except OSError as exc:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise _disk_error(exc, target) from exc
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
-_RENAME_EXCHANGE = 2
-_AT_FDCWD = -100
-_libc = None
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths atomically (renameat2 RENAME_EXCHANGE); False where it is unsupported."""
-    global _libc
-    if _libc is None:
-        _libc = ctypes.CDLL(None, use_errno=True)
-    renameat2 = getattr(_libc, "renameat2", None)
-    if renameat2 is None:
-        return False
-    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
-        return True
-    code = ctypes.get_errno()
-    if code in (errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.ENOTSUP):
-        return False
-    raise OSError(code, os.strerror(code), os.fspath(b))
+        if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST, errno.EISDIR):
+            raise
+    old = staging
+    if not exchange(staging, target):
+        # No RENAME_EXCHANGE (NFS, SMB): move the old folder aside, then rename the new one
+        # in; between the two renames the folder is briefly absent, never mixed.
+        old = target.parent / hidden_name(target.name, "old")
+        os.rename(target, old)
+        os.rename(staging, target)
+    # The swap on the disk before the old files go: a power cut must not undo the one and
+    # keep the other.
+    fsync_path(target.parent)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _link_or_copy(source: Path, dest: Path) -> None:
@@ -236,27 +254,12 @@ def _link_or_copy(source: Path, dest: Path) -> None:
         if exc.errno == errno.ENOSPC:
             raise
         shutil.copyfile(source, dest)   # a filesystem without hard links (some SMB mounts)
-        fsync_path(dest)
 
 
 def _write_json(path: Path, record: dict) -> None:
+    """Written, not synced: the barrier after it syncs it with everything else."""
     with open(path, "x", encoding="utf-8") as stream:
         stream.write(json.dumps(record, indent=2, ensure_ascii=False) + "\n")
-        stream.flush()
-        os.fsync(stream.fileno())
-
-
-def fsync_path(path: Path) -> None:
-    """fsync a file or a folder; a folder fsync that the filesystem refuses (CIFS before
-    Linux 4.17 says EINVAL) is skipped, as borg, restic and rocksdb do."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    except OSError as exc:
-        if exc.errno != errno.EINVAL or not path.is_dir():
-            raise
-    finally:
-        os.close(fd)
 
 
 def _disk_error(exc: OSError, where: Path) -> Exception:

@@ -10,6 +10,7 @@ kiosk and worker that shares a queue shares the ledger.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import socket
@@ -56,6 +57,10 @@ class Worker:
     def name(self) -> str:
         return f"{self.host}:{self.pid}"
 
+    def beat(self) -> dict:
+        """A heartbeat of this worker, now."""
+        return {"host": self.host, "boot": self.boot, "pid": self.pid, "at": time.time()}
+
     def alive(self) -> bool | None:
         """True or False when it can be told from here (same machine, same boot), else None."""
         if self.host != socket.gethostname() or self.boot != _boot_id():
@@ -80,7 +85,15 @@ def _boot_id() -> str:
         return ""
 
 
-def make_huey(url: str, state: Path):
+def make_huey(url: str, state: Path, flush_commits: bool = True):
+    """huey on SQLite (under `state`, or the file of a sqlite:// URL) or on Redis.
+
+    SQLite flushes every commit to the disk (a queued job survives a power cut) unless
+    `flush_commits` is False, as the worker has it: what a worker writes (taking a message, a
+    job running, a job done) is safe to lose, since a job run again publishes the same result
+    once, so its commits are not flushed one by one (synchronous=NORMAL: in WAL mode a power
+    cut may undo the last few, never corrupt the file); the next flushed commit, or a WAL
+    checkpoint, takes them to the disk."""
     if not url or url.startswith("sqlite:"):
         from huey import SqliteHuey
         filename = Path(urllib.parse.urlsplit(url).path) if url else state / "queue.db"
@@ -89,8 +102,9 @@ def make_huey(url: str, state: Path):
         except OSError as exc:
             raise KioskError(f"cannot create the queue's folder: {exc.strerror}", filename.parent,
                              hint="check [paths] state in the config, or the folder's permissions") from None
-        # fsync: a queued job survives a power cut; the queue must be on a local disk (WAL).
-        return SqliteHuey(NAME, filename=str(filename), fsync=True, timeout=30)
+        # The queue must be on a local disk (WAL).
+        return SqliteHuey(NAME, filename=str(filename), timeout=30,
+                          storage_class=_storage(2 if flush_commits else 1))
     if url.startswith(("redis://", "rediss://")):
         try:
             from huey import RedisHuey
@@ -103,10 +117,23 @@ def make_huey(url: str, state: Path):
                      hint='use "" (SQLite), sqlite:///PATH.db or redis://HOST:PORT/DB')
 
 
+@functools.lru_cache(maxsize=None)
+def _storage(synchronous: int):
+    """huey's SQLite storage with its commits flushed (2, FULL) or not one by one (1, NORMAL)."""
+    from huey.storage import SqliteStorage
+
+    class Storage(SqliteStorage):
+        def _create_connection(self):
+            conn = super()._create_connection()
+            conn.execute(f"pragma synchronous={synchronous}")
+            return conn
+    return Storage
+
+
 class JobQueue:
-    def __init__(self, url: str, state: Path):
+    def __init__(self, url: str, state: Path, flush_commits: bool = True):
         self.url = url
-        self.huey = make_huey(url, state)
+        self.huey = make_huey(url, state, flush_commits)
         self.task = self.huey.task(name="kiosk_mocap.jobs.run")(_run)
 
     @property
@@ -174,11 +201,22 @@ class JobQueue:
     # ---- heartbeats ----
 
     def beat_job(self, job_id: str, worker: Worker) -> None:
-        self._put(JOB_BEAT + job_id, {"job": job_id, "host": worker.host, "boot": worker.boot,
-                                      "pid": worker.pid, "at": time.time()})
+        self._put(JOB_BEAT + job_id, {"job": job_id, **worker.beat()})
+
+    def forget_job_beat(self, job_id: str) -> None:
+        self._guard(lambda: self.storage.delete_data(JOB_BEAT + job_id))
 
     def job_beats(self) -> dict[str, dict]:
         return {b["job"]: b for b in self._items(JOB_BEAT)}
+
+    def running_beat(self, record: dict, beats: dict[str, dict]) -> dict | None:
+        """The last sign of life of a running job: its newest heartbeat, or the record itself
+        (a job names its runner when it starts, and beats every BEAT_S seconds after)."""
+        beat = beats.get(record["id"])
+        runner = record.get("runner")
+        if beat is None or runner is not None and runner["at"] > beat["at"]:
+            return runner
+        return beat
 
     def beat_worker(self, record: dict) -> None:
         self._put(WORKER_BEAT + record["name"], {**record, "at": time.time()})

@@ -45,7 +45,7 @@ def reconcile(jobs: Jobs, scan_spool: bool = True) -> Reconciled:
     beats = jobs.queue.job_beats()
     waiting = jobs.queue.waiting_ids()
     for record in jobs.queue.records():
-        if record["state"] == "running" and beat_is_stale(beats.get(record["id"]), now):
+        if record["state"] == "running" and beat_is_stale(jobs.queue.running_beat(record, beats), now):
             log.warning("job %s was running on %s, which is gone; queued again", record["id"], record["worker"])
             record["state"] = "queued"
             jobs.queue.send(record)

@@ -17,7 +17,8 @@ import time
 from ..errors import InputError, KioskError
 from .kinds import KINDS
 from .plan import Jobs, new_take_jobs, plan, submit
-from .publish import fsync_path, hidden_name, publish, store_result
+from .durable import fsync_path
+from .publish import build_and_publish, hidden_name
 from .queue import BEAT_S, Worker
 from .spool import TakeRef, fingerprint
 
@@ -37,16 +38,18 @@ def run_job(jobs: Jobs, job_id: str, worker: Worker | None = None) -> dict | Non
     if record["state"] in ("done", "cancelled", "superseded") or \
             record["state"] == "failed" and record.get("input_error"):
         return record
+    # The record names its runner, so it is its first heartbeat: one ledger write, not two.
     record.update(state="running", worker=worker.name, attempts=record.get("attempts", 0) + 1,
-                  started_at=time.time())
+                  started_at=time.time(), build_s=None, runner=worker.beat())
     jobs.queue.save(record)
-    jobs.queue.beat_job(job_id, worker)
     log.info("job %s started (attempt %d)", job_id, record["attempts"])
     stop = threading.Event()
     beating = threading.Thread(target=_beat, args=(jobs, job_id, worker, stop), daemon=True)
     beating.start()
     try:
         outcome = _execute(jobs, record)
+    except _Cancelled:
+        outcome = "cancelled"
     except InputError as exc:
         return _finish(jobs, record, "failed", str(exc), input_error=True)
     except (KioskError, OSError) as exc:
@@ -57,13 +60,22 @@ def run_job(jobs: Jobs, job_id: str, worker: Worker | None = None) -> dict | Non
     finally:
         stop.set()
         beating.join()
+        if beating.beats:
+            jobs.queue.forget_job_beat(job_id)
     return _finish(jobs, record, outcome)
 
 
+class _Cancelled(Exception):
+    """The job was cancelled while it ran: nothing of it is published."""
+
+
 def _beat(jobs: Jobs, job_id: str, worker: Worker, stop: threading.Event) -> None:
+    me = threading.current_thread()
+    me.beats = 0
     while not stop.wait(BEAT_S):
         try:
             jobs.queue.beat_job(job_id, worker)
+            me.beats += 1
         except Exception:   # a missed beat is retried next time; the job goes on
             log.warning("job %s: could not write its heartbeat", job_id)
 
@@ -75,7 +87,9 @@ def _execute(jobs: Jobs, record: dict) -> str:
         if not path.is_file():
             raise InputError("the take is gone from the spool", path,
                              hint="it was deleted or moved after the job was queued")
-    now = [fingerprint(p).value for p in paths]
+    # The hashes the job was planned with, trusted for a take file not touched since.
+    seen = record.get("seen") or [None] * len(paths)
+    now = [fingerprint(p, s).value for p, s in zip(paths, seen)]
     if now != record["fingerprints"]:
         # The take changed after this job was queued: its new version gets a job of its own.
         refs = [jobs.spool.ref(p) for p in paths]
@@ -85,16 +99,20 @@ def _execute(jobs: Jobs, record: dict) -> str:
     if chosen.many_takes:
         _make_take(jobs, record, paths, out)
         return "done"
-    if _cancelled(jobs, record):
-        return "cancelled"
+
+    def build(folder):
+        started = time.perf_counter()
+        chosen.build(paths, out.id, record["settings"], folder)
+        record["build_s"] = round(time.perf_counter() - started, 4)
+
+    def current():
+        if _cancelled(jobs, record):
+            raise _Cancelled
+        return fingerprint(paths[0], seen[0]).value
+
     meta = {k: record[k] for k in ("kind", "kind_version", "key", "settings")}
-    store_result(jobs.spool.outputs, record["fingerprints"][0], record["key"],
-                 {**meta, "take": out.rel, "job": record["id"]},
-                 lambda folder: chosen.build(paths, out.id, record["settings"], folder))
-    if _cancelled(jobs, record):
-        return "cancelled"
-    fp = fingerprint(paths[0])
-    if not publish(jobs.spool.outputs, out, fp, lambda: fingerprint(paths[0]).value):
+    if not build_and_publish(jobs.spool.outputs, out, fingerprint(paths[0], seen[0]), record["key"],
+                             {**meta, "take": out.rel, "job": record["id"]}, build, current):
         return "superseded"
     return "done"
 

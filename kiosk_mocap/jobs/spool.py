@@ -8,14 +8,14 @@ XML and its sidecar: a re-recorded or repaired take has a new one, and so new ou
 from __future__ import annotations
 
 import datetime as _dt
-import functools
 import hashlib
 import json
 import os
 import re
 import shutil
+import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from ..errors import InputError
@@ -43,6 +43,12 @@ class Fingerprint:
     xml_sha256: str
     sidecar_sha256: str | None
     xml_bytes: int
+    xml_stat: tuple | None = field(default=None, compare=False)   # the stat key the XML hash holds for
+
+    def seen(self) -> dict:
+        """What a job's record keeps, for `fingerprint(path, seen)` in the worker."""
+        return {"xml_sha256": self.xml_sha256, "xml_bytes": self.xml_bytes,
+                "xml_stat": list(self.xml_stat) if self.xml_stat else None}
 
     @property
     def value(self) -> str:
@@ -131,9 +137,23 @@ class Spool:
             yield from sorted(p for p in day.glob("*.xml") if not p.name.startswith("."))
 
 
-def fingerprint(path: Path) -> Fingerprint:
+def fingerprint(path: Path, seen: dict | None = None) -> Fingerprint:
+    """The take's fingerprint. `seen` (`Fingerprint.seen()` of an earlier look, as a job's
+    record keeps it) spares hashing the XML again when the file was not touched since."""
+    xml = _xml_digest(path, seen)
     sidecar = sidecar_path(path)
-    return _fingerprint(path, _stat_key(path), sidecar, _stat_key(sidecar))
+    sidecar_sha = _digest(sidecar)[0] if sidecar.exists() else None
+    return Fingerprint(xml[0], sidecar_sha, xml[1], xml[2])
+
+
+# A file's inode, size, mtime and ctime change with every write to it (ctime cannot be set by
+# hand), so the same four mean the same bytes, as git, rsync and make assume: a day of takes is
+# hashed once, not once per reconciler pass and once more in the worker. But a timestamp is
+# taken from a clock that ticks every 1-10 ms: a write in the same tick as the look before it
+# would keep all four, so a hash is trusted only when it was taken more than RACY_S after the
+# file's last change (git's "racy" check).
+RACY_S = 0.05
+_cache: dict[Path, tuple[tuple, str, int]] = {}
 
 
 def _stat_key(path: Path) -> tuple | None:
@@ -144,13 +164,27 @@ def _stat_key(path: Path) -> tuple | None:
     return st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
 
 
-@functools.lru_cache(maxsize=4096)
-def _fingerprint(path: Path, xml_stat, sidecar: Path, sidecar_stat) -> Fingerprint:
-    # Cached by the files' inode, size and times: a reconciler pass over a day of takes hashes
-    # only what changed since the last pass.
-    xml_sha, size = file_sha256(path)
-    sidecar_sha = file_sha256(sidecar)[0] if sidecar_stat is not None else None
-    return Fingerprint(xml_sha, sidecar_sha, size)
+def _xml_digest(path: Path, seen: dict | None) -> tuple[str, int, tuple | None]:
+    if seen and seen.get("xml_stat") and tuple(seen["xml_stat"]) == _stat_key(path):
+        return seen["xml_sha256"], seen["xml_bytes"], tuple(seen["xml_stat"])
+    return _digest(path)
+
+
+def _digest(path: Path) -> tuple[str, int, tuple | None]:
+    """(SHA-256, size, the stat key it can be trusted for, or None)."""
+    before = _stat_key(path)
+    cached = _cache.get(path)
+    if cached is not None and before is not None and cached[0] == before:
+        return cached[1], cached[2], before
+    looked_at = time.time()
+    sha, size = file_sha256(path)
+    trusted = before if before is not None and before == _stat_key(path) \
+        and looked_at - before[3] / 1e9 > RACY_S else None
+    if trusted is not None:
+        if len(_cache) > 4096:
+            _cache.clear()
+        _cache[path] = (trusted, sha, size)
+    return sha, size, trusted
 
 
 def still_recording(path: Path) -> bool:

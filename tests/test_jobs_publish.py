@@ -1,0 +1,52 @@
+"""Publishing, durability and retention on real files: the barrier with and without syncfs, a
+take edited in place behind the worker's back, old results and ledger records pruned."""
+
+import os
+import time
+
+from kiosk_mocap.cli import main
+from kiosk_mocap.jobs import durable
+from kiosk_mocap.jobs.plan import new_take_jobs, submit
+from kiosk_mocap.jobs.publish import MANIFEST
+from kiosk_mocap.jobs.runner import run_job
+from kiosk_mocap.jobs.spool import RACY_S
+
+from jobs_support import DAY, write_take
+from test_jobs import open_jobs, run_all, sha, spool  # noqa: F401  (spool is a fixture)
+
+
+def test_a_folder_is_published_whole_with_fsyncs_where_there_is_no_syncfs(spool, monkeypatch):
+    take = write_take(spool, "T0001", 3.0)
+    jobs = open_jobs(spool)
+    synced = []
+    monkeypatch.setattr(durable, "SYNCFS", False)
+    real_fsync = durable.fsync_path
+    monkeypatch.setattr(durable, "fsync_path", lambda path: (synced.append(path.name), real_fsync(path)))
+    record = run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
+    assert record["state"] == "done"
+    folder = spool / "outputs" / DAY / "T0001"
+    assert main(["verify-outputs", str(folder)]) == 0
+    # Every file of the result and of the folder, and both folders, before anything was renamed.
+    assert {"T0001.humanik.bvh", "T0001.thesis.bvh", MANIFEST, ".result.json"} <= set(synced)
+    assert sum(name.endswith(".tmp") for name in synced) == 2
+
+
+def test_a_take_edited_in_place_with_its_mtime_put_back_is_not_taken_for_the_planned_one(spool):
+    take = write_take(spool, "T0001", 3.0)
+    time.sleep(RACY_S * 2)      # a hash trusted for this file as it is now
+    jobs = open_jobs(spool)
+    job_id = submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0])
+    assert jobs.queue.get(job_id)["seen"][0]["xml_stat"] is not None
+    # One digit changed where it stood, the size and the mtime as they were: only ctime tells.
+    before = os.stat(take)
+    data = bytearray(take.read_bytes())
+    at = data.index(b"<X>") + 3
+    data[at + 2] = ord("7") if data[at + 2] != ord("7") else ord("3")
+    with open(take, "r+b") as stream:
+        stream.write(data)
+    os.utime(take, ns=(before.st_atime_ns, before.st_mtime_ns))
+    assert os.stat(take).st_size == before.st_size and os.stat(take).st_mtime_ns == before.st_mtime_ns
+    assert run_job(jobs, job_id)["state"] == "superseded"
+    run_all(jobs)
+    manifest = (spool / "outputs" / DAY / "T0001" / MANIFEST).read_text()
+    assert sha(take) in manifest
