@@ -2,11 +2,12 @@
 take edited in place behind the worker's back, old results and ledger records pruned."""
 
 import os
+import struct
 import time
 
 from kiosk_mocap.cli import main
 from kiosk_mocap.jobs import durable
-from kiosk_mocap.jobs.plan import new_take_jobs, submit
+from kiosk_mocap.jobs.plan import Jobs, new_take_jobs, submit
 from kiosk_mocap.jobs.publish import MANIFEST
 from kiosk_mocap.jobs.runner import run_job
 from kiosk_mocap.jobs.spool import RACY_S
@@ -50,3 +51,39 @@ def test_a_take_edited_in_place_with_its_mtime_put_back_is_not_taken_for_the_pla
     run_all(jobs)
     manifest = (spool / "outputs" / DAY / "T0001" / MANIFEST).read_text()
     assert sha(take) in manifest
+
+
+def test_every_file_a_convert_job_makes_is_the_one_convert_o_makes(spool, tmp_path):
+    """Byte for byte, against `kiosk-mocap convert TAKE -o NAME`. A glb
+    holds its file's name (scene, skin and animation are named after it, and the GLB header's
+    lengths follow it), so the same motion under another name differs there and only there."""
+    config = tmp_path / "formats.toml"
+    config.write_text('[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik", "kinect"]\n'
+                      'formats = ["bvh", "glb", "ma"]\n')
+    take = write_take(spool, "T0001", 3.0)
+    jobs = Jobs.open(spool=spool, config_path=config)
+    assert run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))["state"] == "done"
+    folder = spool / "outputs" / DAY / "T0001"
+    made = sorted(p for p in folder.iterdir() if p.name != MANIFEST)
+    assert len(made) == 6
+    by_hand = tmp_path / "by-hand"
+    by_hand.mkdir()
+    for path in made:
+        profile = path.name.split(".")[1]
+        assert main(["convert", str(take), "-o", str(by_hand / path.name), "--profile", profile]) == 0
+        assert (by_hand / path.name).read_bytes() == path.read_bytes(), path.name
+    # The same motion named otherwise: the name and the lengths are all that differ.
+    other = by_hand / "Walk.glb"
+    assert main(["convert", str(take), "-o", str(other), "--profile", "humanik"]) == 0
+    theirs, mine = glb_chunks(other), glb_chunks(folder / "T0001.humanik.glb")
+    assert theirs[1] == mine[1]                        # the binary buffer
+    assert theirs[0].replace('"Walk"', '"T0001.humanik"') == mine[0]
+
+
+def glb_chunks(path):
+    """A GLB's JSON text (its padding off) and binary buffer, read by the format's layout."""
+    data = path.read_bytes()
+    assert data[:4] == b"glTF" and struct.unpack_from("<I", data, 8)[0] == len(data)
+    json_length, = struct.unpack_from("<I", data, 12)
+    bin_length, = struct.unpack_from("<I", data, 20 + json_length)
+    return data[20:20 + json_length].decode().rstrip(" "), data[28 + json_length:28 + json_length + bin_length]
