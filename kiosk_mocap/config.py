@@ -232,6 +232,8 @@ class JobsConfig:
     profiles: tuple[str, ...] = _key(("humanik", "thesis", "kinect"), _list_of(_profiles, empty=False))
     units: str = _key("cm", _one_of(_units))
     formats: tuple[str, ...] = _key(("bvh",), _list_of(OUTPUT_FORMATS, empty=False))
+    # Results of a take's older versions and records of finished jobs are pruned after this.
+    keep_days: float = _key(30.0, _number(0, 3650))
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ CONTRACT_DEFAULTS = {
                 "free_space_floor_mb": 200, "tracker_budget_ms": 0},
     "queue": {"url": ""},
     "jobs": {"on_new_take": ("convert", "report"), "profiles": ("humanik", "thesis", "kinect"),
-             "units": "cm", "formats": ("bvh",)},
+             "units": "cm", "formats": ("bvh",), "keep_days": 30.0},
     "tracker": {"smoothing": "default"},
 }
 

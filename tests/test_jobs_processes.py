@@ -200,3 +200,31 @@ def test_redis_queue_with_two_workers_on_different_mount_points(tmp_path):
     done = kiosk(env, "jobs", "--spool", real)
     assert done.returncode == 1
     assert "does not answer" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_worker_prunes_old_versions_results_on_its_own(tmp_path, monkeypatch):
+    from kiosk_mocap.jobs.plan import new_take_jobs, submit
+    from kiosk_mocap.jobs.runner import run_job
+    from test_jobs_publish import age
+    config = tmp_path / "keep.toml"
+    config.write_text('[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik"]\nkeep_days = 1\n')
+    env = environment(tmp_path, config)
+    for name in ("XDG_STATE_HOME", "KIOSK_MOCAP_CONFIG"):
+        monkeypatch.setenv(name, env[name])
+    spool = tmp_path / "spool"
+    take = write_take(spool, "T0001", 3.0)
+    jobs = Jobs.open(spool=spool)
+    run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
+    longer = write_take(spool, "T0009", 5.0, source=3)
+    longer.with_suffix(".json").replace(take.with_suffix(".json"))
+    longer.replace(take)
+    current = run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
+    age(jobs, spool / "outputs", 2)
+    workers = Workers(env, tmp_path)
+    try:
+        workers.start(spool)
+        wait_for(lambda: "pruned 1 stored result" in workers.log(0), 30, "the worker to prune")
+    finally:
+        workers.stop_all()
+    assert [p.parent.name for p in (spool / "outputs" / RESULTS).glob("*/*")] == [current["fingerprints"][0]]
+    assert kiosk(env, "verify-outputs", spool / "outputs").returncode == 0

@@ -8,7 +8,8 @@ import time
 from kiosk_mocap.cli import main
 from kiosk_mocap.jobs import durable
 from kiosk_mocap.jobs.plan import Jobs, new_take_jobs, submit
-from kiosk_mocap.jobs.publish import MANIFEST
+from kiosk_mocap.jobs.publish import MANIFEST, RESULTS
+from kiosk_mocap.jobs.retention import prune
 from kiosk_mocap.jobs.runner import run_job
 from kiosk_mocap.jobs.spool import RACY_S
 
@@ -87,3 +88,51 @@ def glb_chunks(path):
     json_length, = struct.unpack_from("<I", data, 12)
     bin_length, = struct.unpack_from("<I", data, 20 + json_length)
     return data[20:20 + json_length].decode().rstrip(" "), data[28 + json_length:28 + json_length + bin_length]
+
+
+def age(jobs, outputs, days):
+    """Make every stored result and finished job record `days` old, as time would."""
+    then = time.time() - days * 86400
+    for record_file in (outputs / RESULTS).glob("*/*/.result.json"):
+        os.utime(record_file, (then, then))
+    for record in jobs.queue.records():
+        if record["state"] not in ("queued", "running"):
+            jobs.queue.save({**record, "finished_at": then})
+
+
+def test_old_versions_results_and_records_are_pruned_and_what_is_published_is_kept(spool, capsys):
+    jobs = open_jobs(spool)
+    outputs = spool / "outputs"
+    take = write_take(spool, "T0001", 3.0)
+    first = run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
+    old_result = next((outputs / RESULTS).glob("*/*"))
+    old_bytes = sum(p.stat().st_size for p in old_result.iterdir())
+    # Re-recorded: new outputs, and the old version's result left in the store.
+    longer = write_take(spool, "T0009", 5.0, source=3)
+    os.replace(longer.with_suffix(".json"), take.with_suffix(".json"))
+    os.replace(longer, take)
+    second = run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0]))
+    # A take deleted with its outputs, and a take whose job is still queued.
+    gone = write_take(spool, "T0002", 3.0, source=1)
+    gone_job = run_job(jobs, submit(jobs, new_take_jobs(jobs, jobs.spool.ref(gone))[0]))
+    gone_result = outputs / RESULTS / gone_job["fingerprints"][0] / gone_job["key"]
+    gone_bytes = sum(p.stat().st_size for p in gone_result.iterdir())
+    for path in (gone, gone.with_suffix(".json"), *(outputs / DAY / "T0002").iterdir()):
+        path.unlink()
+    (outputs / DAY / "T0002").rmdir()
+    waiting = submit(jobs, new_take_jobs(jobs, jobs.spool.ref(write_take(spool, "T0003", 3.0)))[0])
+    assert len(list((outputs / RESULTS).glob("*/*"))) == 3
+
+    assert not prune(jobs)                  # all of it younger than 30 days
+    age(jobs, outputs, 31)
+    pruned = prune(jobs)
+    assert sorted(pruned.records) == sorted([first["id"], gone_job["id"]])
+    assert len(pruned.results) == 2 and pruned.freed_bytes == old_bytes + gone_bytes
+    assert not old_result.exists()
+    [kept] = (outputs / RESULTS).glob("*/*")
+    assert kept.parent.name == second["fingerprints"][0]
+    assert main(["verify-outputs", str(outputs / DAY / "T0001")]) == 0
+    assert {r["id"] for r in jobs.queue.records()} == {second["id"], waiting}
+    # The worker does it on its own; the command on demand, and says what it did.
+    assert main(["jobs", "prune", "--spool", str(spool)]) == 0
+    assert "pruned 0 stored results (0.0 MB freed), 0 job records" in capsys.readouterr().out

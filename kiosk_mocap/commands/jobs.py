@@ -5,34 +5,53 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import asdict
 
 from ..errors import InputError
 from ..jobs.commandline import add_common, open_jobs
 from ..jobs.plan import live_state, submit
+from ..jobs.retention import prune
 from ..logsetup import redact
+from .arguments import finite_number
+
+
+def _days(text: str) -> float:
+    value = finite_number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more days, not {text}")
+    return value
 
 
 def add_parser(subparsers, name):
     p = subparsers.add_parser(
-        name, help="list the jobs per take (queued, running, done, failed); retry or cancel one",
+        name, help="list the jobs per take (queued, running, done, failed); retry, cancel, prune",
         description="Without an action: every job per take, its state, attempts and, for a failed "
                     "one, the error. `jobs retry ID...` queues failed (or cancelled, or done) jobs "
                     "again; `jobs cancel ID...` cancels queued or running ones (a running job "
-                    "stops before it publishes).")
-    p.add_argument("action", nargs="?", choices=("list", "retry", "cancel"), default="list",
-                   help="list (default), retry or cancel")
+                    "stops before it publishes). `jobs prune` removes the stored results of takes' "
+                    "older versions and the records of finished jobs older than --keep-days "
+                    "(published results and each take's newest record of a kind are kept).")
+    p.add_argument("action", nargs="?", choices=("list", "retry", "cancel", "prune"), default="list",
+                   help="list (default), retry, cancel, or prune (what the worker does every hour)")
     p.add_argument("ids", nargs="*", metavar="ID", help="job ids, for retry and cancel")
     p.add_argument("--json", action="store_true", help="print the jobs as JSON")
+    p.add_argument("--keep-days", type=_days, metavar="DAYS",
+                   help="prune: keep what is younger than this (default [jobs] keep_days, 30; "
+                        "nothing younger than an hour is pruned)")
     add_common(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     jobs = open_jobs(args)
+    if args.action in ("list", "prune") and args.ids:
+        raise InputError(f"{args.action} takes no job ids", hint="use jobs retry ID or jobs cancel ID")
     if args.action == "list":
-        if args.ids:
-            raise InputError("list takes no job ids", hint="use jobs retry ID or jobs cancel ID")
         return _list(jobs, args.json)
+    if args.action == "prune":
+        pruned = prune(jobs, args.keep_days)
+        print(json.dumps(asdict(pruned), indent=2) if args.json else f"pruned {pruned.summary()}")
+        return 0
     if not args.ids:
         raise InputError(f"jobs {args.action} needs one or more job ids", hint="kiosk-mocap jobs lists them")
     for job_id in args.ids:

@@ -13,12 +13,14 @@ from ..jobs import queue as job_queue
 from ..jobs.commandline import add_common, open_jobs
 from ..jobs.plan import Jobs
 from ..jobs.reconcile import reconcile
+from ..jobs.retention import prune
 from ..jobs.runner import run_job
 from ..logsetup import redact
 from .arguments import positive_number, whole_number
 
 log = logging.getLogger("kiosk_mocap.worker")
 HEARTBEAT_S = 10.0
+PRUNE_EVERY_S = 3600.0
 
 
 def add_parser(subparsers, name):
@@ -56,13 +58,14 @@ def run(args: argparse.Namespace) -> int:
     info = {"name": name, "host": me.host, "boot": me.boot, "pid": me.pid,
             "concurrency": args.concurrency, "spool": str(jobs.spool.root), "started": time.time()}
     monitor.queue.beat_worker(info)
+    maintain = _Maintenance(monitor)
     if args.reconcile:
-        _reconcile(monitor)
+        maintain()
     threads = [threading.Thread(target=_every, args=(HEARTBEAT_S, stop, lambda: monitor.queue.beat_worker(info)),
                                 daemon=True)]
     if args.reconcile:
-        threads.append(threading.Thread(target=_every, args=(args.reconcile_every, stop,
-                                                             lambda: _reconcile(monitor)), daemon=True))
+        threads.append(threading.Thread(target=_every, args=(args.reconcile_every, stop, maintain),
+                                        daemon=True))
     for thread in threads:
         thread.start()
     consumer = jobs.queue.huey.create_consumer(workers=args.concurrency, worker_type="process",
@@ -78,17 +81,34 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _reconcile(jobs: Jobs) -> None:
-    try:
-        found = reconcile(jobs)
-    except Exception:
-        log.exception("the reconciler failed; it runs again later")
-        return
-    if found:
-        log.info("reconciler: %d queued again from a worker that is gone, %d resent, %d missing outputs queued",
-                 len(found.requeued), len(found.resent), len(found.missing))
-    for problem in found.problems:
-        log.warning("reconciler: %s", problem)
+class _Maintenance:
+    """The reconciler, every time; retention (jobs.retention), at most every PRUNE_EVERY_S."""
+
+    def __init__(self, jobs: Jobs):
+        self.jobs = jobs
+        self.pruned_at = None
+
+    def __call__(self) -> None:
+        try:
+            found = reconcile(self.jobs)
+        except Exception:
+            log.exception("the reconciler failed; it runs again later")
+            return
+        if found:
+            log.info("reconciler: %d queued again from a worker that is gone, %d resent, %d missing outputs queued",
+                     len(found.requeued), len(found.resent), len(found.missing))
+        for problem in found.problems:
+            log.warning("reconciler: %s", problem)
+        if self.pruned_at is not None and time.monotonic() - self.pruned_at < PRUNE_EVERY_S:
+            return
+        self.pruned_at = time.monotonic()
+        try:
+            pruned = prune(self.jobs)
+        except Exception:
+            log.exception("pruning failed; it runs again later")
+            return
+        if pruned:
+            log.info("pruned %s", pruned.summary())
 
 
 def _every(seconds: float, stop: threading.Event, action) -> None:

@@ -175,6 +175,9 @@ class JobQueue:
         record["updated_at"] = time.time()
         self._put(JOB + record["id"], record)
 
+    def delete(self, job_id: str) -> None:
+        self._guard(lambda: self.storage.delete_data(JOB + job_id))
+
     def records(self) -> list[dict]:
         return sorted(self._items(JOB), key=lambda r: (r.get("enqueued_at", 0), r["id"]))
 
