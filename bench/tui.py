@@ -13,9 +13,12 @@ Measured from outside the app: bytes it wrote to the terminal per second (everyt
 the pty's master side), its CPU share (utime + stime of the process over the wall time), and
 live-view frames per second: screen updates (the pty answers Textual's synchronized-output
 probe, so each update arrives bracketed by ?2026h ... ?2026l) that move the cursor into the live
-view's region. The baseline, in the same run and the same pty: a bare Textual app with one
-static screen-sized text, refreshed at the profile's live-view rate (every refresh repaints the
-whole screen, as an app that does not skip unchanged rows would).
+view's region. The baselines, in the same run and the same pty: a bare Textual app with one
+static screen-sized text, refreshed at the profile's live-view rate ("bare"): Textual does not
+compare a refreshed widget with what the terminal shows, so every refresh resends all its
+cells (120x40: about 6.2 KB an update, 62 KB/s at 10 Hz), which is what an app that repaints
+its whole screen per frame costs. And the same app never refreshed ("idle", SSH profile only):
+after its first paint it sends nothing, the floor an unchanged screen should cost.
 
 Targets (issue 25), SSH profile: at most 40 KB/s, at most 15% of one core, at least 8
 live-view frames per second.
@@ -176,7 +179,8 @@ def bare_app(hz: float) -> None:
             yield Static(text)
 
         def on_mount(self):
-            self.set_interval(1 / hz, self.query_one(Static).refresh)
+            if hz > 0:
+                self.set_interval(1 / hz, self.query_one(Static).refresh)
 
     Bare().run()
 
@@ -229,7 +233,7 @@ def main(argv=None) -> int:
                              "across the view and back, rendered live)")
     parser.add_argument("--bare-app", type=float, metavar="HZ", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.bare_app:
+    if args.bare_app is not None:
         bare_app(args.bare_app)
         return 0
     cols, rows = (int(v) for v in args.size.split("x"))
@@ -256,6 +260,10 @@ def main(argv=None) -> int:
                 bare_env = dict(env, TEXTUAL_FPS=str(PROFILES[name].textual_fps))
                 results[name + " bare"] = measure(bare, bare_env, cols, rows, (0, 0, cols, rows),
                                                   args.warmup, args.seconds, socket_path)
+            idle = [sys.executable, str(Path(__file__).resolve()), "--bare-app", "0"]
+            results["ssh idle"] = measure(idle, dict(environments["ssh"], TEXTUAL_FPS="15"), cols,
+                                          rows, (0, 0, cols, rows), args.warmup, args.seconds,
+                                          socket_path)
         finally:
             service.terminate()
             service.wait(20)

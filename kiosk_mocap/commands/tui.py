@@ -90,13 +90,15 @@ def start_service(config, sensor_spec, spool: Path, socket_path: Path):
     from ..capture.service import CaptureService
     from ..capture.settings import CaptureSettings
     from ..sensor.select import choose_sensor
+    from .serve import take_finished_hook
 
     said = []
     spec = sensor_spec or parse_sensor_spec(config.sensor.source)
     choice = choose_sensor(spec, say=said.append)
     _log_to_file(config, spool)
+    # Finished takes are queued for conversion, as `serve` queues them.
     service = CaptureService(choice, spool, socket_path, CaptureSettings.from_config(config),
-                             config=config)
+                             config=config, on_take_finished=take_finished_hook(config, spool))
     try:
         service.start()
     except BaseException:

@@ -6,6 +6,7 @@ as `kiosk-mocap interpolate` does; jobs go through `kiosk_mocap.jobs`, the queue
 
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -13,6 +14,8 @@ from ..errors import KioskError
 from ..formats.kinect_xml import read_take
 from ..motion.transition import join_takes
 from ..skeleton import Take
+
+log = logging.getLogger("kiosk_mocap.tui")
 
 
 class CannotPlay(Exception):
@@ -46,12 +49,12 @@ class CannotQueue(Exception):
     """Jobs that could not be queued, with the reason in words."""
 
 
-def queue_jobs(config, spool: Path | None, kind: str, rows: list) -> list[str]:
-    """Queue `kind` jobs for the takes of `rows`: "convert" queues what the config converts a
-    finished take into (as the service does), "interpolate" one job joining them all. The
-    job ids; CannotQueue says why not."""
+def queue_jobs(config, spool: Path | None, kind: str, rows: list) -> list[tuple[str, str]]:
+    """Queue `kind` for the takes of `rows`: "convert" one job a take, "interpolate" one job
+    joining them all. (job id, its state now) for each: "queued", or "running"/"done" when the
+    same job was there already (the queue runs a job once). CannotQueue says why not."""
     try:
-        from ..jobs import Jobs, take_finished
+        from ..jobs import Jobs
         from ..jobs.plan import plan, submit
     except ImportError:
         raise CannotQueue(f"{kind}: the job queue is not part of this installation") from None
@@ -59,11 +62,28 @@ def queue_jobs(config, spool: Path | None, kind: str, rows: list) -> list[str]:
         raise CannotQueue(f"{kind}: the spool folder is unknown (give --spool DIR)")
     try:
         paths = [take_path(spool, row) for row in rows]
-        if kind == "convert":
-            return [job for path in paths for job in take_finished(config, spool, path)]
         jobs = Jobs.open(config, spool)
-        return [submit(jobs, plan(jobs, kind, [jobs.spool.ref(path) for path in paths]))]
+        refs = [jobs.spool.ref(path) for path in paths]
+        groups = [[ref] for ref in refs] if kind == "convert" else [refs]
+        queued = [submit(jobs, plan(jobs, kind, group)) for group in groups]
+        return [(job, (jobs.queue.get(job) or {}).get("state", "queued")) for job in queued]
     except CannotPlay as exc:
         raise CannotQueue(str(exc).replace("play:", f"{kind}:", 1)) from None
     except KioskError as exc:
         raise CannotQueue(f"{kind}: {exc}") from None
+
+
+def workers_running(config, spool: Path | None) -> int | None:
+    """How many job workers are running for this queue (their heartbeats are fresh); None when
+    the queue cannot tell (not installed here, the spool unknown, the queue unreadable)."""
+    try:
+        from ..jobs import worker_heartbeats
+    except ImportError:
+        return None
+    if spool is None:
+        return None
+    try:
+        return sum(1 for beat in worker_heartbeats(config, spool) if beat["alive"])
+    except (KioskError, OSError) as exc:
+        log.info("the job queue did not say which workers run: %s", exc)
+        return None

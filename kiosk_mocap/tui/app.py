@@ -25,7 +25,7 @@ from textual.containers import Horizontal, Vertical
 from textual.css.query import NoMatches
 from textual.widgets import Footer, Header
 
-from . import actions
+from . import actions, partial
 from .link import Link
 from .messages import (CommandDone, CommandFailed, LinkDown, LinkUp, StateArrived, TakeEvent,
                        TakesArrived)
@@ -96,6 +96,7 @@ class MocapApp(App):
         if kiosk:
             self.ENABLE_COMMAND_PALETTE = False
         super().__init__()
+        partial.install()
         self.profile = profile
         self.vt_font = vt_font
         self.clock = clock
@@ -359,6 +360,7 @@ class MocapApp(App):
         if self.link is not None and self.link.connected and not self.kiosk:
             self.run_worker(lambda: self.link.command("takes"), thread=True, group="takes",
                             exclusive=True)
+            self.count_workers()
 
     @work(thread=True, group="jobs")
     def queue_jobs(self, kind: str, takes: list) -> None:
@@ -367,8 +369,20 @@ class MocapApp(App):
         except actions.CannotQueue as exc:
             self.call_from_thread(self.report, str(exc))
             return
-        self.call_from_thread(self.notify, f"{kind}: queued {', '.join(queued)}")
+        said = ", ".join(job if state == "queued" else f"{job} ({state} already)"
+                         for job, state in queued)
+        self.call_from_thread(self.notify, f"{kind}: queued {said}")
         self.call_from_thread(self.refresh_takes)
+
+    @work(thread=True, exclusive=True, group="workers")
+    def count_workers(self) -> None:
+        """Whether anyone will run the queued jobs: the take list says so when nobody will."""
+        running = actions.workers_running(self.config, self.spool)
+        self.call_from_thread(self._show_workers, running)
+
+    @_while_shown
+    def _show_workers(self, running: int | None) -> None:
+        self.query_one(TakeList).show_workers(running)
 
     @work(thread=True, exclusive=True, group="playback")
     def load_playback(self, takes: list, join: bool) -> None:

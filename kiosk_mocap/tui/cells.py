@@ -6,11 +6,12 @@ characters) with their own codes. `Canvas.rows()` turns both into, per row, runs
 `(text, fg, bg)`: consecutive cells that share one pair of codes, so a widget needs one styled
 segment per run, not per cell.
 
-Two ways to show a cell, chosen per terminal:
-- colour: a cell whose two pixels agree is a space on that background (1 byte, where a block
-  is 3); two that differ are an upper half block, fg the top pixel, bg the bottom one.
-- plain (no colour at all): the shape alone, by coverage: `▀`, `▄`, `█`, with shade glyphs
-  for a person the tracker has lost or just switched to, since no colour can say it.
+Every cell is drawn by its shape: a space where both pixels are empty, `█` where both are
+one thing, `▀`/`▄` where one is; so the picture is in the text itself (a terminal without
+colour, a screen read back as text) and colour only says what each part is. Where the two
+pixels are two different things, `▀` carries the top one's colour and the background the
+bottom one's. Without colour at all, a person the tracker has lost or just switched to gets
+shade glyphs, since no colour can say it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .palette import Code
+from .palette import PERSON_CODES, Code
 
 
 @dataclass(frozen=True)
@@ -56,12 +57,22 @@ def fit_grid(src_w: int, src_h: int, cols: int, rows: int) -> tuple[int, int]:
     return max(1, min(cols, round(src_w * scale))), max(1, min(rows, round(src_h * scale / 2)))
 
 
-def resample(image: np.ndarray, height: int, width: int) -> np.ndarray:
-    """`image` (h, w) to (height, width) by nearest neighbour, sampling pixel centres."""
-    h, w = image.shape[:2]
-    rows = np.minimum(((np.arange(height) + 0.5) * h / height).astype(np.intp), h - 1)
-    cols = np.minimum(((np.arange(width) + 0.5) * w / width).astype(np.intp), w - 1)
-    return image[rows[:, None], cols[None, :]]
+def coverage(mask: np.ndarray, height: int, width: int) -> np.ndarray:
+    """(height, width) floats: the share of each output pixel's area that `mask` (h, w) bool
+    covers, when the mask is stretched over the output (box filter: exact overlaps, so a thin
+    limb shrunk to less than a pixel still shows as part of one, where sampling one point per
+    pixel would drop it or break it up)."""
+    h, w = mask.shape
+    return _overlaps(height, h) @ np.asarray(mask, np.float64) @ _overlaps(width, w).T
+
+
+def _overlaps(n_out: int, n_in: int) -> np.ndarray:
+    """(n_out, n_in): how much of output cell i input cell j covers, as a share of cell i."""
+    edges = np.arange(n_out + 1) * (n_in / n_out)
+    cells = np.arange(n_in)
+    lo = np.maximum(edges[:-1, None], cells[None, :])
+    hi = np.minimum(edges[1:, None], cells[None, :] + 1)
+    return np.clip(hi - lo, 0.0, None) * (n_out / n_in)
 
 
 class Canvas:
@@ -94,45 +105,77 @@ def to_cells(pixels: np.ndarray, glyphs: np.ndarray, glyph_codes: np.ndarray, pl
     """Pixel codes (2R, C) and the glyph layer (R, C) to cells: (chars, fg, bg), each (R, C)."""
     top = pixels[0::2]
     bottom = pixels[1::2]
-    upper, lower = ord(font.upper), ord(font.lower)
+    chars = np.full(top.shape, ord(" "), np.uint32)
+    chars[(top != 0) & (bottom == 0)] = ord(font.upper)
+    chars[(top == 0) & (bottom != 0)] = ord(font.lower)
+    chars[(top != 0) & (top == bottom)] = ord(font.full)
+    fg = np.maximum(top, bottom)
+    bg = np.zeros_like(fg)
     if plain:
-        chars = np.full(top.shape, ord(" "), np.uint32)
-        chars[(top != 0) & (bottom == 0)] = upper
-        chars[(top == 0) & (bottom != 0)] = lower
+        # Two different things in one cell: without colour, the cell is all of it.
         chars[(top != 0) & (bottom != 0)] = ord(font.full)
-        fg = np.maximum(top, bottom)
-        bg = np.zeros_like(fg)
-        lost = (top == Code.PERSON_LOST) | (bottom == Code.PERSON_LOST)
-        switched = (top == Code.PERSON_SWITCHED) | (bottom == Code.PERSON_SWITCHED)
-        chars[lost] = ord(font.lost)
-        chars[switched] = ord(font.switched)
+        chars[(top == Code.PERSON_LOST) | (bottom == Code.PERSON_LOST)] = ord(font.lost)
+        chars[(top == Code.PERSON_SWITCHED) | (bottom == Code.PERSON_SWITCHED)] = ord(font.switched)
     else:
-        same = top == bottom
-        chars = np.where(same, np.uint32(ord(" ")), np.uint32(upper))
-        fg = np.where(same, 0, top).astype(np.uint8)
-        bg = bottom.copy()
-        only_bottom = (top == 0) & (bottom != 0)
-        chars[only_bottom] = lower
-        fg[only_bottom] = bottom[only_bottom]
-        bg[only_bottom] = 0
+        two = (top != 0) & (bottom != 0) & (top != bottom)
+        chars[two] = ord(font.upper)
+        fg[two] = top[two]
+        bg[two] = bottom[two]
     marked = glyphs != 0
     if marked.any():
         chars = np.where(marked, glyphs, chars)
         fg = np.where(marked, glyph_codes, fg).astype(np.uint8)
-        # A marker keeps what it sits on as its background, where the terminal has colour.
-        under = 0 if plain else np.where(top == bottom, top, np.maximum(top, bottom))
+        # A marker keeps what it sits on as its background, where the terminal has colour:
+        # the person rather than a bone through it, so the body stays one shape.
+        person = np.isin(top, PERSON_CODES)
+        under = 0 if plain else np.where(person, top, np.where(np.isin(bottom, PERSON_CODES),
+                                                                bottom, np.maximum(top, bottom)))
         bg = np.where(marked, under, bg).astype(np.uint8)
     return chars, fg, bg
 
 
+def place(cells: tuple[np.ndarray, np.ndarray, np.ndarray], rows: int, cols: int
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(chars, fg, bg) of a canvas centred on a `rows` x `cols` screen of blank cells (what
+    does not fit is cut off on the right and at the bottom)."""
+    chars, fg, bg = cells
+    out_chars = np.full((rows, cols), ord(" "), np.uint32)
+    out_fg = np.zeros((rows, cols), np.uint8)
+    out_bg = np.zeros((rows, cols), np.uint8)
+    h, w = min(chars.shape[0], rows), min(chars.shape[1], cols)
+    y, x = (rows - h) // 2, (cols - w) // 2
+    out_chars[y:y + h, x:x + w] = chars[:h, :w]
+    out_fg[y:y + h, x:x + w] = fg[:h, :w]
+    out_bg[y:y + h, x:x + w] = bg[:h, :w]
+    return out_chars, out_fg, out_bg
+
+
+def changed_spans(old: tuple[np.ndarray, ...], new: tuple[np.ndarray, ...], gap: int = 4
+                  ) -> list[tuple[int, int, int]]:
+    """Where two screens of cells (chars, fg, bg) of one shape differ, as (row, x0, x1) spans
+    of changed columns [x0, x1). Changes fewer than `gap` unchanged cells apart make one span:
+    another span costs a cursor move and a style, more than resending a few cells."""
+    changed = np.zeros(old[0].shape, bool)
+    for a, b in zip(old, new):
+        changed |= a != b
+    spans = []
+    for row in np.flatnonzero(changed.any(axis=1)).tolist():
+        xs = np.flatnonzero(changed[row])
+        breaks = np.flatnonzero(np.diff(xs) > gap)
+        starts = np.concatenate(([xs[0]], xs[breaks + 1]))
+        ends = np.concatenate((xs[breaks], [xs[-1]])) + 1
+        spans += [(row, int(a), int(b)) for a, b in zip(starts, ends)]
+    return spans
+
+
 def row_runs(chars: np.ndarray, fg: np.ndarray, bg: np.ndarray) -> list[list[tuple[str, int, int]]]:
     """Per row, runs of (text, fg, bg): the fewest segments that draw the row."""
-    keys = (fg.astype(np.uint16) << 8) | bg
-    out = []
-    for r in range(chars.shape[0]):
-        text = chars[r].astype("<u4").tobytes().decode("utf-32-le")
-        key = keys[r]
-        starts = np.concatenate(([0], np.flatnonzero(key[1:] != key[:-1]) + 1, [len(key)]))
-        out.append([(text[a:b], int(fg[r, a]), int(bg[r, a]))
-                    for a, b in zip(starts[:-1].tolist(), starts[1:].tolist())])
-    return out
+    return [line_runs(chars[r], fg[r], bg[r]) for r in range(chars.shape[0])]
+
+
+def line_runs(chars: np.ndarray, fg: np.ndarray, bg: np.ndarray) -> list[tuple[str, int, int]]:
+    """One row of cells as runs of (text, fg, bg)."""
+    text = chars.astype("<u4").tobytes().decode("utf-32-le")
+    key = (fg.astype(np.uint16) << 8) | bg
+    starts = np.concatenate(([0], np.flatnonzero(key[1:] != key[:-1]) + 1, [len(key)])).tolist()
+    return [(text[a:b], int(fg[a]), int(bg[a])) for a, b in zip(starts[:-1], starts[1:])]

@@ -9,9 +9,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..skeleton import BONE_CHILD, BONE_PARENT, TrackingState
-from .cells import UNICODE, Canvas, Glyphs, resample
+from .cells import UNICODE, Canvas, Glyphs, coverage
 from .palette import Code, sphere_code
 
+# A third: a limb one mask pixel wide, shrunk as far as 2/3, still covers that much of some
+# pixel wherever it falls; a half would drop it where it straddles two.
+MASK_SHARE = 1 / 3
 STATE_CODES = {TrackingState.TRACKED: Code.TRACKED, TrackingState.INFERRED: Code.INFERRED,
                TrackingState.NOT_TRACKED: Code.NOT_TRACKED}
 
@@ -86,8 +89,9 @@ def draw_disc(grid: np.ndarray, centre, radius: float, code: int) -> None:
 
 
 def paint_mask(grid: np.ndarray, mask: np.ndarray, code: int) -> None:
-    """The bool image `mask` (any size) stretched over the whole grid, in `code`."""
-    grid[resample(mask, *grid.shape)] = code
+    """The bool image `mask` (any size) stretched over the whole grid, in `code`: a pixel is
+    painted when the mask covers MASK_SHARE of it."""
+    grid[coverage(mask, *grid.shape) >= MASK_SHARE - 1e-9] = code
 
 
 def line_glyph(dx: float, dy: float, glyphs: Glyphs = UNICODE) -> str:

@@ -5,10 +5,12 @@ import asyncio
 import signal
 import time
 
+import numpy as np
 import pytest
 
 from kiosk_mocap.formats.sidecar import read_sidecar
 from kiosk_mocap.tui.app import TAKES_EVERY_S, MocapApp
+from kiosk_mocap.tui.palette import PERSON_CODES
 from kiosk_mocap.tui.profile import PROFILES
 from kiosk_mocap.tui.widgets.confirm import ConfirmScreen
 from kiosk_mocap.tui.widgets.joints import JointStates
@@ -52,7 +54,7 @@ async def record_a_visitor(pilot, app, tries: int = 3):
 
 
 def panel_text(app, widget_type) -> str:
-    return str(app.query_one(widget_type).render())
+    return app.query_one(widget_type).text.plain
 
 
 def run(scenario):
@@ -75,8 +77,14 @@ def test_the_state_and_counts_follow_the_service(service):
             joints = panel_text(app, JointStates)
             assert f"tracked {counts['tracked']}" in joints
             assert f"not tracked {counts['not_tracked']}" in joints
-            # The silhouette is on screen: the live view has person cells.
-            assert app.query_one(LiveView).frames_shown > 5
+            # The silhouette is on screen: the live view has drawn frames with person cells.
+            view = app.query_one(LiveView)
+            await until(pilot, lambda: view.frames_shown > 5, 20, "live frames drawn")
+
+            def person_drawn():
+                chars, fg, _ = view.shown
+                return np.isin(fg, PERSON_CODES).sum() > 20 and (chars == ord("█")).any()
+            await until(pilot, person_drawn, 30, "the person drawn")
     run(scenario)
 
 
@@ -111,11 +119,12 @@ def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
             view = app.query_one(LiveView)
             assert app.playback.name == take_id and view.playing
             await pilot.pause(0.3)
-            skeleton_rows = list(view._rows)
+            skeleton = [cells.copy() for cells in view.shown]
             # m: joint spheres instead of the skeleton, drawn differently.
             await pilot.press("m")
             await pilot.pause(0.2)
-            assert view.style_name == SPHERES and view._rows != skeleton_rows
+            assert view.style_name == SPHERES
+            assert not all(np.array_equal(a, b) for a, b in zip(skeleton, view.shown))
             # The orbit keys turn and zoom the camera: the projection changes.
             before = view.orbit
             await pilot.press("left", "left", "up", "pageup")

@@ -132,9 +132,11 @@ def app_args(service) -> list[str]:
 def test_at_80x24_the_silhouette_the_countdown_and_the_take_are_on_screen(service, terminal):
     tty = terminal("small", 80, 24, app_args(service), {"TERM": "xterm-256color"})
     tty.wait_for(lambda s: shows(s, "state   ready"), 60, "a tracked person")
-    # The silhouette: the person's colour (#3a8fd8, 68 of the 256) as the background of cells
-    # in the live view.
-    tty.wait_for(lambda s: any("48;5;68m" in line for line in s[2:14]), 30, "the silhouette",
+    # The silhouette: a filled body of blocks in the live view, in the person's colour
+    # (#3a8fd8, 68 of the 256).
+    tty.wait_for(lambda s: sum(line[:56].count("█") for line in s[2:14]) > 10, 30,
+                 "the silhouette's blocks")
+    tty.wait_for(lambda s: any("38;5;68m█" in line for line in s[2:14]), 30, "the silhouette",
                  escapes=True)
     # The countdown counts down in big digits: 2, 1, then the recording. The visitor stands
     # still for 3 s of the scene's loop; one who is still walking in may be lost when the

@@ -1,22 +1,28 @@
-"""A widget that shows a `cells.Canvas` through Textual's line API, repainting only the rows
+"""A widget that shows a `cells.Canvas` through Textual's line API, repainting only the cells
 that changed.
 
-Subclasses draw into a canvas of `self.size` and hand it to `show()`. Rows are compared as
-runs (text, fg, bg): an unchanged row is neither rebuilt nor sent to the terminal, which is
-what keeps an idle scene at almost no bytes over SSH. Styles are built once per code pair and
-colour system: a Rich Style caches its escape sequence the first time it is rendered.
+Subclasses draw into a canvas of `self.size` and hand it to `show()`. The widget keeps the
+screen it last showed as cells and compares the new one with it: only the spans of a row that
+differ are refreshed, so the terminal is sent the changed cells and little else (an idle scene
+costs nothing; a person walking, the cells around their outline; `partial` makes Textual crop
+a span at both ends). Styles are built once per code pair and colour system: a Rich Style
+caches its escape sequence the first time it is rendered.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from rich.segment import Segment
 from rich.style import Style
 from textual.geometry import Region
 from textual.strip import Strip
 from textual.widget import Widget
 
-from ..cells import UNICODE, VT, Canvas, Glyphs
+from ..cells import UNICODE, VT, Canvas, Glyphs, changed_spans, line_runs, place
 from ..palette import ANSI, RGB, Code
+
+# Changed cells this few unchanged ones apart are sent as one span (see cells.changed_spans).
+SPAN_GAP = 4
 
 
 class CanvasWidget(Widget):
@@ -24,10 +30,9 @@ class CanvasWidget(Widget):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._rows: list[list[tuple[str, int, int]]] = []
-        self._offset = (0, 0)
-        self._styles: dict[tuple[int, int], Style] = {}
+        self._cells: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._strips: dict[int, Strip] = {}
+        self._styles: dict[tuple[int, int], Style] = {}
         self.frames_shown = 0
 
     # What the terminal can show -------------------------------------------------------
@@ -43,44 +48,49 @@ class CanvasWidget(Widget):
     def _style(self, fg: int, bg: int) -> Style:
         style = self._styles.get((fg, bg))
         if style is None:
+            base = self.rich_style
             if self.plain:
-                style = Style(bold=fg in (Code.TRACKED, Code.DIGIT))
+                style = base + Style(bold=fg in (Code.TRACKED, Code.DIGIT))
+            elif not fg and not bg:
+                # Blank cells: the background alone (a foreground would be bytes for nothing).
+                style = Style(bgcolor=base.bgcolor)
             else:
                 colours = ANSI if self.app.console.color_system == "standard" else RGB
                 style = Style(color=colours.get(Code(fg)) if fg else None,
-                              bgcolor=colours.get(Code(bg)) if bg else None)
+                              bgcolor=colours.get(Code(bg)) if bg else base.bgcolor)
             self._styles[fg, bg] = style
         return style
 
     # Showing ------------------------------------------------------------------------
-    def show(self, canvas: Canvas, shapes: bool = False) -> None:
-        """Show `canvas`; repaint the rows that differ from what is on screen. `shapes`: draw
-        with block glyphs in colour (as without colour) rather than coloured spaces, so the
-        picture is in the text itself (the countdown's digits)."""
-        rows = canvas.rows(self.plain or shapes, self.glyphs)
+    @property
+    def shown(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """(chars, fg, bg) of what is on screen, each (height, width); None before the first."""
+        return self._cells
+
+    def show(self, canvas: Canvas) -> None:
+        """Show `canvas` centred; repaint the cells that differ from what is on screen."""
         width, height = self.size
-        offset = (max(0, (width - canvas.cols) // 2), max(0, (height - canvas.rows_count) // 2))
-        if offset != self._offset or len(rows) != len(self._rows):
-            self._offset = offset
-            self._rows = rows
-            self._strips.clear()
-            self.refresh()
-        else:
-            changed = [y for y, (old, new) in enumerate(zip(self._rows, rows)) if old != new]
-            self._rows = rows
-            for y in changed:
-                self._strips.pop(y, None)
-                self.refresh(Region(0, y + offset[1], width, 1))
+        self._put(place(canvas.cells(self.plain, self.glyphs), height, width))
         self.frames_shown += 1
 
     def clear_canvas(self) -> None:
-        self._rows = []
-        self._strips.clear()
-        self.refresh()
+        width, height = self.size
+        self._put(place(Canvas(0, 0).cells(), height, width))
+
+    def _put(self, cells: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        old, self._cells = self._cells, cells
+        if old is None or old[0].shape != cells[0].shape:
+            self._strips.clear()
+            self.refresh()
+            return
+        for row, x0, x1 in changed_spans(old, cells, SPAN_GAP):
+            self._strips.pop(row, None)
+            self.refresh(Region(x0, row, x1 - x0, 1))
 
     def on_resize(self) -> None:
         self._styles.clear()
         self._strips.clear()
+        self._cells = None
         self.redraw()
 
     def on_show(self) -> None:
@@ -92,17 +102,13 @@ class CanvasWidget(Widget):
 
     def render_line(self, y: int) -> Strip:
         width = self.size.width
-        row = y - self._offset[1]
-        if not 0 <= row < len(self._rows):
+        cells = self._cells
+        if cells is None or not 0 <= y < cells[0].shape[0] or cells[0].shape[1] != width:
             return Strip.blank(width, self.rich_style)
-        strip = self._strips.get(row)
+        strip = self._strips.get(y)
         if strip is None:
-            left = self._offset[0]
-            segments = [Segment(" " * left)] if left else []
-            segments += [Segment(text, self._style(fg, bg)) for text, fg, bg in self._rows[row]]
-            used = left + sum(len(text) for text, _, _ in self._rows[row])
-            if used < width:
-                segments.append(Segment(" " * (width - used)))
-            strip = Strip(segments, max(used, width)).crop(0, width).apply_style(self.rich_style)
-            self._strips[row] = strip
+            chars, fg, bg = (c[y] for c in cells)
+            strip = Strip([Segment(text, self._style(f, b)) for text, f, b in line_runs(chars, fg, bg)],
+                          width)
+            self._strips[y] = strip
         return strip

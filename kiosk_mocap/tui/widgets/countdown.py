@@ -40,4 +40,4 @@ class Countdown(CanvasWidget):
             self.clear_canvas()
             return
         scale = digits.largest_scale(self.label, cols, rows, self.most_scale)
-        self.show(digits.canvas(self.label, scale), shapes=True)
+        self.show(digits.canvas(self.label, scale))

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from rich.text import Text
-from textual.widgets import Static
 
 from ...skeleton import JOINT_INDEX, TrackingState
 from ..cells import UNICODE, Glyphs
 from ..model import LiveState
+from .lines import TextLines
 
 # Root to end, as the joints chain.
 LIMBS = (
@@ -42,17 +42,9 @@ def joints_text(state: LiveState | None, glyphs: Glyphs = UNICODE) -> Text:
     return text
 
 
-class JointStates(Static):
-    """Redrawn only when a joint's state or a count changes."""
-
-    DEFAULT_CSS = "JointStates { height: auto; }"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._said: str | None = None
+class JointStates(TextLines):
+    """A limb's line redrawn only when one of its joints changes state, a count's when it
+    changes."""
 
     def show_state(self, state: LiveState | None, glyphs: Glyphs = UNICODE) -> None:
-        text = joints_text(state, glyphs)
-        if text.markup != self._said:
-            self._said = text.markup
-            self.update(text)
+        self.show_text(joints_text(state, glyphs))

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from rich.text import Text
-from textual.widgets import Static
 
 from ..model import LiveState, human_bytes
+from .lines import TextLines
 
 STATE_STYLES = {"waiting": "dim", "ready": "bold green", "countdown": "bold yellow",
                 "recording": "bold red", "stopping": "yellow", "sensor-lost": "bold magenta",
@@ -48,18 +48,8 @@ def status_text(state: LiveState | None, link: str) -> Text:
     return text
 
 
-class StatusPanel(Static):
-    """Redrawn only when what it says changes."""
-
-    DEFAULT_CSS = "StatusPanel { height: auto; }"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._said: str | None = None
+class StatusPanel(TextLines):
+    """A line redrawn only when what it says changes."""
 
     def show_state(self, state: LiveState | None, link: str) -> None:
-        text = status_text(state, link)
-        key = text.markup
-        if key != self._said:
-            self._said = key
-            self.update(text)
+        self.show_text(status_text(state, link))

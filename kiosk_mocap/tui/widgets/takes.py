@@ -29,6 +29,19 @@ def jobs_text(jobs: dict[str, str]) -> Text:
     return text
 
 
+def workers_note(running: int | None, takes) -> str:
+    """Under the list: who runs the jobs, and a warning when queued jobs have nobody to."""
+    waiting = sum(state == "queued" for take in takes for state in take.jobs.values())
+    if running is None:
+        return ""
+    if running == 0:
+        if waiting:
+            return (f"no job worker is running: {waiting} queued job{'s' * (waiting != 1)} "
+                    "wait (start one: kiosk-mocap worker)")
+        return "no job worker is running"
+    return f"{running} job worker{'s' * (running != 1)} running"
+
+
 def row_cells(take: TakeRow, marked: bool) -> tuple:
     tracked = "-" if take.tracked_share is None else f"{take.tracked_share * 100:.0f}%"
     status = Text(take.status, "bold magenta" if take.status in ("recovered", "cut") else "")
@@ -45,6 +58,7 @@ class TakeList(DataTable):
         super().__init__(*args, cursor_type="row", zebra_stripes=False, **kwargs)
         self.takes: dict[str, TakeRow] = {}
         self.marked: set[str] = set()
+        self.job_workers: int | None = None     # running; None: the queue cannot tell
 
     def on_mount(self) -> None:
         for key, label, width in COLUMNS:
@@ -72,6 +86,11 @@ class TakeList(DataTable):
             self.sort("date", "id", reverse=True)    # the order of model.parse_takes
         if current in self.takes:
             self.move_cursor(row=self.get_row_index(current))
+        self.border_subtitle = workers_note(self.job_workers, self.takes.values())
+
+    def show_workers(self, running: int | None) -> None:
+        self.job_workers = running
+        self.border_subtitle = workers_note(running, self.takes.values())
 
     def cursor_take(self) -> str | None:
         if not self.takes or self.cursor_row < 0 or self.row_count == 0:

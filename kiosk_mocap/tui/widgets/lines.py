@@ -1,0 +1,40 @@
+"""A panel of text lines, each its own widget, so a change to one line repaints that line only
+(a panel drawn as one text repaints all of it: the status panel's fps alone, changing every
+frame, resent seven lines a frame over SSH)."""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.containers import Vertical
+from textual.widgets import Static
+
+
+class TextLines(Vertical):
+    DEFAULT_CSS = """
+    TextLines { height: auto; }
+    TextLines > Static { height: auto; }
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._said: list[str] = []
+        self._lines: list[Static] = []
+        self.text = Text()
+
+    def show_text(self, text: Text) -> None:
+        """Show `text`, a line per line of it; unchanged lines are left alone."""
+        lines = text.split("\n", allow_blank=True)
+        said = [line.markup for line in lines]
+        if said == self._said:
+            return
+        self.text = text
+        for i, (line, markup) in enumerate(zip(lines, said)):
+            if i >= len(self._lines):
+                self._lines.append(Static(line))
+                self.mount(self._lines[-1])
+            elif i >= len(self._said) or self._said[i] != markup:
+                self._lines[i].update(line)
+        for gone in self._lines[len(lines):]:
+            gone.remove()
+        del self._lines[len(lines):]
+        self._said = said
