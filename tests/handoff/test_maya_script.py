@@ -19,7 +19,7 @@ from kiosk_mocap.convert import convert_take
 from kiosk_mocap.formats import kinect_xml, msrc12
 from kiosk_mocap.formats.bvh import read_bvh
 from kiosk_mocap.formats.bvh_write import HUMANIK_NAMES, PROFILES
-from kiosk_mocap.handoff.maya_ascii import rotate_order, time_unit
+from kiosk_mocap.handoff.maya_ascii import rotate_order, time_unit, write_maya_ascii
 from kiosk_mocap.handoff.rig import rig_from_bvh
 from kiosk_mocap.motion.solve import FULL_RIG
 from kiosk_mocap.motion.timing import COMMON_RATES
@@ -28,6 +28,7 @@ from kiosk_mocap.skeleton import JOINT_COUNT, TrackingState
 from bvh_check import expected_joints, kinect_joints_from_bvh
 from realdata import DATA
 from synthetic import rigid_take
+from test_maya_ascii import parse_scene
 
 # A tilted sensor (its take's sidecar says so): both the script and convert level the take.
 TILTED = [0.08, -0.98, 0.15]
@@ -153,8 +154,13 @@ def _synthetic_take():
 
 
 def _real_take():
-    # Joints NotTracked for a while, on a tilted sensor.
+    # Its last 15 seconds, where the person is lost for a while (every joint NotTracked in some
+    # frames), on a tilted sensor.
     take = msrc12.read_msrc12(DATA / "msrc12" / "P2_1_4_p07.csv")
+    keep = slice(len(take) - 450, len(take))
+    assert (take.states[keep] == TrackingState.NOT_TRACKED).all(axis=1).any()
+    take.times, take.positions, take.states = (take.times[keep] - take.times[keep.start],
+                                               take.positions[keep], take.states[keep])
     take.meta["gravity"] = TILTED
     return take
 
@@ -191,6 +197,13 @@ def test_the_skeleton_is_the_humanik_bvh_s(script, tmp_path, make_take):
     np.testing.assert_allclose(posed, bvh_joints, rtol=0, atol=1e-3)
     if make_take is _synthetic_take:
         np.testing.assert_allclose(posed, expected_joints(take, report), rtol=0, atol=0.1)
+    # The Maya ASCII scene convert writes has the same curves, key for key.
+    write_maya_ascii(tmp_path / "take.bvh", tmp_path / "take.ma")
+    keys = parse_scene((tmp_path / "take.ma").read_text())["keys"]
+    for (joint, attribute), values in curves.items():
+        scene_keys = keys[f"{rig.names[joint]}_{attribute}"]
+        assert list(scene_keys[:, 0]) == skeleton["frames"]
+        np.testing.assert_allclose(scene_keys[:, 1], values, rtol=0, atol=2 * PRINTED)
 
 
 def test_a_skeleton_needs_every_joint_seen(script, tmp_path):
