@@ -1,15 +1,21 @@
-"""Skeleton tracker speed, against the segmentation alone on the same frames.
+"""Skeleton tracker speed: the compiled forest walk and mean shift against the numpy
+implementation they replace, on the same frames in the same run, one core.
 
     python bench/tracker.py [--frames 90] [--width 640] [--model M] [--body S] [--distance M]
+                            [--budget-ms N] [--hog]
 
 A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away (body
-seed 3, 1.49 m tall), the empty room first so the segmentation learns its background. A tall
-body near the sensor (`--body 13 --distance 2`) shows more of the frames where the top of the
-image cuts a head or more off and the cut-off forest joins in. Per frame, one core
-(OMP_NUM_THREADS=1): the whole tracker (segmentation, forest, prior, proposals, fit, filter)
-and the segmentation alone (a second Segmenter on the same frames, in the same process),
-median ms per frame, with the stages' share (forest, prior, proposals, fit) timed inside the
-tracker. The issue's target: a median of at most 15 ms per frame for the whole tracker.
+seed 3, 1.49 m tall), the empty room first so the segmentation learns its background. Two
+trackers see every frame, one after the other: the tracker as it runs (`Tracker`) and the
+reference (`Tracker(reference=True)`: the numpy forest walk and mean shift, the
+implementation before the compiled one). Both are timed per frame (the whole update:
+segmentation, forest, prior, proposals, fit, filter), with the stages inside; the joints
+they give are compared. The process is pinned to one core, with one thread for numpy's
+BLAS and numba. The issue's target: a median of at most 8 ms per frame.
+
+--budget-ms N: then a third run, the tracker with that budget (`Tracker(budget_ms=N)`);
+with --hog, while another process spins on the same core (the tracker gets about half of
+it): the budget's frame times, the work it left, and its joints against the full tracker's.
 """
 
 from __future__ import annotations
@@ -17,12 +23,13 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
@@ -34,24 +41,74 @@ from kiosk_mocap.body.stage import StageOptions, build_sequence  # noqa: E402
 from kiosk_mocap.tracking import proposals as proposals_mod  # noqa: E402
 from kiosk_mocap.tracking import tracker as tracker_mod  # noqa: E402
 from kiosk_mocap.tracking.model import TrackerModel  # noqa: E402
-from kiosk_mocap.tracking.segmentation import Segmenter  # noqa: E402
 
 CLIP = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu" / "cmu_08_02.bvh"
+TARGET_MS = 8.0
 
 
-class Stopwatch:
-    """Wraps a function and keeps the time of each call."""
+class Stages:
+    """Per-stage times of one tracker: its classify (pixels + forest), proposals (mean shift
+    and what comes with it) and fit, wrapped on the instance."""
 
-    def __init__(self, fn):
-        self.fn = fn
-        self.times: list[float] = []
+    def __init__(self, tracker):
+        self.times: dict[str, list[float]] = {"segmentation": [], "forest": [],
+                                              "proposals": [], "fit": []}
+        self._wrap(tracker.segmenter, "update", "segmentation")
+        self._wrap(tracker, "classify", "forest")
+        self._wrap(tracker.fit, "update", "fit")
+        tracker.stages = self
 
-    def __call__(self, *a, **k):
+    def _wrap(self, obj, name, stage):
+        fn = getattr(obj, name)
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.times[stage].append(time.perf_counter() - t)
+        setattr(obj, name, timed)
+
+
+def time_proposals():
+    """`propose` timed into the calling tracker's Stages (both trackers share the module)."""
+    real = proposals_mod.propose
+    current: list = [None]
+
+    def timed(*a, **k):
         t = time.perf_counter()
         try:
-            return self.fn(*a, **k)
+            return real(*a, **k)
         finally:
-            self.times.append(time.perf_counter() - t)
+            current[0].times["proposals"].append(time.perf_counter() - t)
+    tracker_mod.propose = timed
+    return current
+
+
+def ms(values) -> str:
+    v = np.asarray(values) * 1e3
+    return (f"median {np.median(v):.2f} ms, p90 {np.percentile(v, 90):.2f}, "
+            f"p99 {np.percentile(v, 99):.2f}")
+
+
+def run(tracker, frames, current, stages) -> tuple[list[float], list]:
+    times, out = [], []
+    for f in frames:
+        current[0] = stages
+        t = time.perf_counter()
+        out.append(tracker.update(f))
+        times.append(time.perf_counter() - t)
+    return times, out
+
+
+def joints(frames) -> tuple[np.ndarray, np.ndarray]:
+    return np.array([f.positions for f in frames]), np.array([f.states for f in frames])
+
+
+def hog(cpu: int) -> subprocess.Popen:
+    """A process spinning on `cpu`, at the tracker's priority."""
+    return subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, {%d})\n"
+                             "while True: pass" % cpu])
 
 
 def main() -> None:
@@ -61,7 +118,13 @@ def main() -> None:
     ap.add_argument("--model", default=None)
     ap.add_argument("--body", type=int, default=3, help="body seed (3)")
     ap.add_argument("--distance", type=float, default=2.5, help="metres (2.5)")
+    ap.add_argument("--budget-ms", type=float, default=0.0,
+                    help="also run the tracker with this budget per frame")
+    ap.add_argument("--hog", action="store_true",
+                    help="run the budget with another process busy on the same core")
     args = ap.parse_args()
+    cpu = min(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
     model = TrackerModel.load(args.model)
     seq = build_sequence(Motion.load(CLIP), StageOptions(distance=args.distance, body=args.body,
                                                          seed=1, width=args.width))
@@ -70,44 +133,73 @@ def main() -> None:
             for _ in range(15)]
     n = min(args.frames, seq.frame_count)
     frames = [seq.frame(k).mm for k in range(n)]
-    tracker = tracker_mod.Tracker(seq.camera.intrinsics, model)
-    alone = Segmenter(tracker.intrinsics)
-    forest_t = Stopwatch(model.forest.predict)
-    model.forest.predict = forest_t
-    cut_t = Stopwatch(model.cut_forest.predict if model.cut_forest else None)
-    if model.cut_forest:
-        model.cut_forest.predict = cut_t
-    prior_t = Stopwatch(tracker_mod.skeleton_prior)
-    tracker_mod.skeleton_prior = prior_t
-    prop_t = Stopwatch(proposals_mod.propose)
-    tracker_mod.propose = prop_t
-    fit_t = Stopwatch(tracker.fit.update)
-    tracker.fit.update = fit_t
+    t = time.perf_counter()
+    fast = tracker_mod.Tracker(seq.camera.intrinsics, model)
+    ready = time.perf_counter() - t
+    ref = tracker_mod.Tracker(seq.camera.intrinsics, model, reference=True)
+    current = time_proposals()
+    fs, rs = Stages(fast), Stages(ref)
+    for f in lead:
+        run(fast, [f], current, fs)
+        run(ref, [f], current, rs)
+    for s in (fs, rs):
+        for v in s.times.values():
+            v.clear()
+    ft, rt, fo, ro = [], [], [], []
+    for f in frames:                 # frame by frame, so that the machine's moments hit both
+        a, b = run(fast, [f], current, fs)
+        ft += a
+        fo += b
+        a, b = run(ref, [f], current, rs)
+        rt += a
+        ro += b
+    med = statistics.median
+    fm, rm = med(ft), med(rt)
+    print(f"tracker {args.width}x{args.width * 3 // 4} (tracked at 320x240), {n} frames, one core "
+          f"(cpu {cpu}), load {os.getloadavg()[0]:.2f}:")
+    print(f"  compiled (Tracker)        {ms(ft)}")
+    print(f"  reference (numpy, before) {ms(rt)}")
+    print(f"  ratio {rm / fm:.2f}x faster (medians); target <= {TARGET_MS:g} ms: "
+          f"{'met' if fm * 1e3 <= TARGET_MS else 'NOT met'}")
+    for name, s in (("compiled", fs), ("reference", rs)):
+        print(f"  inside, {name:9s} (median per frame): " + ", ".join(
+            f"{k} {med(v) * 1e3:.2f} ms" for k, v in s.times.items() if v))
+    pa, sa = joints(fo)
+    pb, sb = joints(ro)
+    same = np.isnan(pa) == np.isnan(pb)
+    print(f"  joints: states identical {np.array_equal(sa, sb)}, positions within "
+          f"{np.nanmax(np.abs(pa - pb)) if np.isfinite(pa).any() else 0:.1e} m "
+          f"(nan in the same places: {same.all()}); pixels classified {fo[-1].pixels} in the "
+          f"last frame; made ready (walk tables, compiled code) in {ready:.2f} s")
+    if args.budget_ms > 0:
+        budget_run(args, seq, model, lead, frames, pa, cpu)
+
+
+def budget_run(args, seq, model, lead, frames, full, cpu) -> None:
+    tracker = tracker_mod.Tracker(seq.camera.intrinsics, model, budget_ms=args.budget_ms)
     for f in lead:
         tracker.update(f)
-        alone.update(f[::2, ::2] if tracker.halve else f)
-    cut_t.times.clear()
-    track, seg = [], []
-    for f in frames:
-        g = np.ascontiguousarray(f[::2, ::2]) if tracker.halve else f
-        t = time.perf_counter()
-        alone.update(g)
-        seg.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        out = tracker.update(f)
-        track.append(time.perf_counter() - t)
-    med = statistics.median
-    tr, sg = med(track), med(seg)
-    print(f"tracker {args.width}x{args.width * 3 // 4} (tracked at 320x240), {n} frames, "
-          f"one core: {tr * 1e3:.1f} ms/frame median (p90 {np.percentile(track, 90) * 1e3:.1f}); "
-          f"segmentation alone {sg * 1e3:.2f} ms; ratio {tr / sg:.1f}x   target <= 15 ms")
-    print(f"  inside the tracker (median per frame): forest {med(forest_t.times) * 1e3:.1f} ms, "
-          f"prior {med(prior_t.times) * 1e3:.2f} ms, proposals {med(prop_t.times) * 1e3:.1f} ms, "
-          f"fit {med(fit_t.times) * 1e3:.2f} ms; "
-          f"pixels classified {out.pixels} in the last frame")
-    if cut_t.times:
-        print(f"  the cut-off forest joined in {len(cut_t.times)} of {n} frames (the top of the "
-              f"image cuts a head or more off): {med(cut_t.times) * 1e3:.1f} ms median there")
+    spinner = hog(cpu) if args.hog else None
+    try:
+        times, points, seeds, out = [], [], [], []
+        for f in frames:
+            points.append(tracker.max_points)
+            seeds.append(tracker.seeds)
+            t = time.perf_counter()
+            out.append(tracker.update(f))
+            times.append(time.perf_counter() - t)
+    finally:
+        if spinner is not None:
+            spinner.kill()
+            spinner.wait()
+    pos, _ = joints(out)
+    both = np.isfinite(pos).all(-1) & np.isfinite(full).all(-1)
+    err = np.linalg.norm(pos - full, axis=-1)[both]
+    print(f"  budget {args.budget_ms:g} ms{' with a process spinning on the same core' if spinner else ''}: "
+          f"{ms(times)}; over the budget in {sum(t * 1e3 > args.budget_ms for t in times)} of "
+          f"{len(times)} frames; pixels {min(points)}-{max(points)} (median "
+          f"{int(np.median(points))}), seeds {min(seeds)}-{max(seeds)}; joints within 2 cm of "
+          f"the full tracker's {np.mean(err < 0.02):.2f}, median {np.median(err) * 100:.1f} cm")
 
 
 if __name__ == "__main__":

@@ -6,9 +6,13 @@ The model is plain arrays (no scikit-learn at run time): all trees' nodes in one
 and one root per tree. A pixel goes left when its feature is <= the threshold, as
 scikit-learn's trees do.
 
-`Forest.predict` walks every pixel down every tree at once, one level per step, and at each
-step evaluates for each pixel only the one feature of the node it is at: a pixel never sees
-the features off its path, and no (pixels x pool) matrix is ever made.
+A pixel only ever sees the features on its path: no (pixels x pool) matrix is made.
+`Forest.predict` walks each pixel down each tree in compiled code (`compiled.py`);
+`Forest.predict_reference` is the same walk in numpy, every pixel down every tree at once,
+one level per step, evaluating at each step for each pixel the one feature of the node it
+is at. The two give identical probabilities (the same float32 arithmetic); the reference is
+kept as a second implementation to test the compiled one against, and for
+`bench/tracker.py` to measure it against.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .features import flat_image, pixel_scale, probe_features
+from .features import BACKGROUND_M, flat_image, pixel_scale, probe_features
 
 FORMAT = "kiosk-mocap tracker model 1"
 
@@ -61,6 +65,7 @@ class Forest:
         u_x, u_y, v_x, v_y; the threshold; and, as int32 bits, left, right and the feature
         (-1 at a leaf); the threshold as `walk_thresholds` gives it."""
         t = np.zeros((len(self.feature), 8), np.float32)
+        # features of leaves read row 0 of the pool; the walk never uses them
         t[:, :4] = self.pool[np.maximum(self.feature, 0)]
         t[:, 4] = walk_thresholds(self.threshold)
         bits = t.view(np.int32)
@@ -102,6 +107,37 @@ class Forest:
                 focal: float) -> np.ndarray:
         """(N, classes) float32 class probabilities: the mean of the trees' leaf
         distributions."""
+        from .compiled import forest_probabilities
+        # contiguous arrays of fixed types: one compiled specialisation serves every call
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        cols = np.ascontiguousarray(cols, dtype=np.int64)
+        depth_m = np.ascontiguousarray(depth_m, dtype=np.float32)
+        h, w = depth_m.shape
+        table = self.walk_table
+        return forest_probabilities(flat_image(depth_m), h, w, rows, cols,
+                                    pixel_scale(depth_m, rows, cols, focal), table,
+                                    table.view(np.float32), self.pool, self.roots,
+                                    self.leaf_probs, BACKGROUND_M)
+
+    @cached_property
+    def walk_table(self) -> np.ndarray:
+        """(nodes, 4) int32, one 16-byte row per node as `predict` walks them: the bits of
+        the threshold as `walk_thresholds` gives it, the feature (-1 at a leaf), and the two
+        children, or at a leaf its row of `leaf_probs` and -1. A quarter of a cache line a
+        node (the offsets are looked up in the pool, which stays in cache), as the walk
+        fetches the nodes of the shipped forest (3 million) from main memory. Derived from
+        the model's arrays when first needed (`TrackerModel.warm_up`), never stored."""
+        t = np.empty((len(self.feature), 4), np.int32)
+        t[:, 0] = walk_thresholds(self.threshold).view(np.int32)
+        t[:, 1] = self.feature
+        is_leaf = self.feature < 0
+        t[:, 2] = np.where(is_leaf, self.leaf, self.left)
+        t[:, 3] = np.where(is_leaf, -1, self.right)
+        return t
+
+    def predict_reference(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                          focal: float) -> np.ndarray:
+        """`predict` in numpy (`leaves`)."""
         leaves = self.leaves(depth_m, rows, cols, focal)
         probs = self.leaf_probs[self.leaf[leaves]]              # (trees, N, classes)
         return probs.mean(axis=0, dtype=np.float32)

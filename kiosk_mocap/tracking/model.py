@@ -55,18 +55,32 @@ class TrackerModel:
         return float(self.meta.get("options", {}).get("cut_width_m", 0.25))
 
     def part_probabilities(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-                           focal: float, cut_off: bool = False) -> np.ndarray:
+                           focal: float, cut_off: bool = False, reference: bool = False
+                           ) -> np.ndarray:
         """(N, classes) float32: the forest's probabilities, weighted per part; with cut_off
         (and a cut-off forest), the two forests' weighted probabilities averaged over their
         trees, each tree counting the same (two cut-off trees beside ten others do not
-        outweigh them)."""
-        probs = self._weighted(self.forest.predict(depth_m, rows, cols, focal))
+        outweigh them). reference: the forests' numpy walk (`Forest.predict_reference`)."""
+        def predict(forest: Forest) -> np.ndarray:
+            walk = forest.predict_reference if reference else forest.predict
+            return walk(depth_m, rows, cols, focal)
+
+        probs = self._weighted(predict(self.forest))
         if cut_off and self.cut_forest is not None:
-            cut = self._weighted(self.cut_forest.predict(depth_m, rows, cols, focal))
+            cut = self._weighted(predict(self.cut_forest))
             share = np.float32(self.cut_forest.trees
                                / (self.cut_forest.trees + self.forest.trees))
             probs = (np.float32(1) - share) * probs + share * cut
         return probs
+
+    def warm_up(self) -> None:
+        """Derive the forests' walk tables and compile the tracker's kernels (or load them
+        from numba's cache) now, not in the first frame (`compiled.warm_up`)."""
+        from .compiled import warm_up
+        for forest in (self.forest, self.cut_forest):
+            if forest is not None:
+                forest.walk_table
+        warm_up()
 
     def _weighted(self, probs: np.ndarray) -> np.ndarray:
         probs = probs * self.part_weight.astype(np.float32)

@@ -73,7 +73,7 @@ def push_in(modes: np.ndarray, push_m: np.ndarray) -> np.ndarray:
 
 def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
                seeds: int = 4, iterations: int = 8, every_seed: bool = False,
-               seed_share: np.ndarray | float = 0.0):
+               seed_share: np.ndarray | float = 0.0, reference: bool = False):
     """Weighted mean shift for J point weightings at once.
 
     points (N, 3), weights (J, N) >= 0, bandwidth (J,). Returns the modes (J, 3) (nan where a
@@ -82,33 +82,56 @@ def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
     Seeds: the heaviest point of each row, then greedily the point farthest from the seeds so
     far among the row's 48 heaviest points (or, with seed_share (J,) > 0, 48 points spread
     over that share of its points from the heaviest down), so that the seeds start on
-    different blobs (two arms, two legs) rather than all on the heaviest one. Each row works
-    only on its points of non-zero weight, gathered into a padded table; rows are batched by
-    how many points they have (a hand's few dozen are not padded to the torso's hundreds),
-    so the cost follows the pixels each joint pools, not J times all of them.
+    different blobs (two arms, two legs) rather than all on the heaviest one; points of the
+    same weight rank in index order.
+
+    The compiled kernel (`compiled.mean_shift_rows`) does it point by point; with
+    `reference`, numpy does (`_mean_shift_rows`): each row works only on its points of
+    non-zero weight, gathered into a padded table; rows are batched by how many points they
+    have (a hand's few dozen are not padded to the torso's hundreds), so the cost follows
+    the pixels each joint pools, not J times all of them. The two agree to float rounding.
     """
     points = np.asarray(points, dtype=np.float64)
     w = np.asarray(weights, dtype=np.float64)
     bandwidth = np.asarray(bandwidth, np.float64)
     j_count = w.shape[0]
     k = max(1, seeds)
-    modes = np.full((j_count, k, 3), np.nan)
-    dens = np.zeros((j_count, k))
-    counts = (w > 0).sum(axis=1)
     share = np.broadcast_to(np.asarray(seed_share, np.float64), (j_count,))
-    # batches of rows whose point counts are within a factor of 4 of each other
-    level = np.where(counts > 0, np.ceil(np.log2(np.maximum(counts, 1)) / 2), -1)
-    for lv in np.unique(level[level >= 0]):
-        rows = np.flatnonzero(level == lv)
-        modes[rows], dens[rows] = _mean_shift_rows(points, w[rows], bandwidth[rows],
-                                                   int(counts[rows].max()), k, iterations,
-                                                   share[rows])
+    if reference:
+        counts = (w > 0).sum(axis=1)
+        # batches of rows whose point counts are within a factor of 4 of each other
+        level = np.where(counts > 0, np.ceil(np.log2(np.maximum(counts, 1)) / 2), -1)
+        modes = np.full((j_count, k, 3), np.nan)
+        dens = np.zeros((j_count, k))
+        for lv in np.unique(level[level >= 0]):
+            rows = np.flatnonzero(level == lv)
+            modes[rows], dens[rows] = _mean_shift_rows(points, w[rows], bandwidth[rows],
+                                                       int(counts[rows].max()), k,
+                                                       iterations, share[rows])
+    else:
+        from .compiled import mean_shift_rows
+        # contiguous arrays: one compiled specialisation serves every call
+        modes, dens = mean_shift_rows(np.ascontiguousarray(points), np.ascontiguousarray(w),
+                                      np.ascontiguousarray(bandwidth), k, iterations,
+                                      np.ascontiguousarray(share), SEED_CANDIDATES)
     if every_seed:
         return modes, dens
     best = np.argmax(dens, axis=1)
     out_m = modes[np.arange(j_count), best]
     out_d = dens[np.arange(j_count), best]
     return out_m, out_d
+
+
+SEED_CANDIDATES = 48
+
+
+def seed_ranks(counts: np.ndarray, top: int, seed_share: np.ndarray) -> np.ndarray:
+    """(J, top) the ranks (0 = heaviest) of each row's seed candidates: the `top` heaviest,
+    or for rows with a seed_share spread over that share of the row's points from the
+    heaviest down (where two limbs pool, the 48 heaviest may all lie on the one the forest
+    was surest of)."""
+    span = np.maximum(np.minimum(counts, top), np.round(counts * seed_share)).astype(np.int64)
+    return (np.linspace(0.0, 1.0, top)[None, :] * (span[:, None] - 1)).round().astype(np.int64)
 
 
 def _mean_shift_rows(points: np.ndarray, w: np.ndarray, bandwidth: np.ndarray, m_max: int,
@@ -119,27 +142,23 @@ def _mean_shift_rows(points: np.ndarray, w: np.ndarray, bandwidth: np.ndarray, m
     j_count = w.shape[0]
     counts = (w > 0).sum(axis=1)
     if m_max < w.shape[1]:
-        order = np.argpartition(-w, m_max - 1, axis=1)[:, :m_max]
+        # every point of weight is among the m_max heaviest; sorted by index before the
+        # stable sort so that equal weights rank in index order
+        order = np.sort(np.argpartition(-w, m_max - 1, axis=1)[:, :m_max], axis=1)
         order = np.take_along_axis(order, np.argsort(-np.take_along_axis(w, order, axis=1),
                                                      axis=1, kind="stable"), axis=1)
     else:
         order = np.argsort(-w, axis=1, kind="stable")              # heaviest first
     pw = np.take_along_axis(w, order, axis=1)                  # (J, M), zeros pad
     pp = points[order]                                         # (J, M, 3)
-    # seed candidates: 48 points, the heaviest, or for rows with a seed_share spread over
-    # that share of the row's points from the heaviest down (where two limbs pool, the 48
-    # heaviest may all lie on the one the forest was surest of)
-    top = min(m_max, 48)
-    span = np.maximum(np.minimum(counts, top), np.round(counts * seed_share)).astype(np.int64)
-    spread = (np.linspace(0.0, 1.0, top)[None, :] * (span[:, None] - 1)).round()
-    cand = np.take_along_axis(pp, spread.astype(np.int64)[:, :, None], axis=1)   # (J, T, 3)
-    valid = np.ones(cand.shape[:2], bool)
+    top = min(m_max, SEED_CANDIDATES)
+    spread = seed_ranks(counts, top, seed_share)
+    cand = np.take_along_axis(pp, spread[:, :, None], axis=1)  # (J, T, 3)
     pick = np.zeros((j_count, k), np.int64)
-    far = np.where(valid, np.inf, -np.inf)
+    far = np.full(cand.shape[:2], np.inf)
     for s in range(1, k):
         last = np.take_along_axis(cand, pick[:, s - 1, None, None], axis=1)   # (J, 1, 3)
         far = np.minimum(far, ((cand - last) ** 2).sum(-1))
-        far = np.where(valid, far, -np.inf)
         pick[:, s] = np.argmax(far, axis=1)
     m = np.take_along_axis(cand, pick[:, :, None], axis=1)     # (J, K, 3)
     inv_b2 = 1.0 / bandwidth[:, None, None] ** 2
@@ -322,12 +341,14 @@ def no_blend() -> np.ndarray:
 
 def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: float,
             push_m: np.ndarray, bandwidth: np.ndarray = DEFAULT_BANDWIDTH,
-            blend: np.ndarray | None = None, min_prob: float = 0.14) -> Proposals:
+            blend: np.ndarray | None = None, min_prob: float = 0.14, seeds: int = 4,
+            reference: bool = False) -> Proposals:
     """Joint proposals from pixels `points` (N, 3) (camera space, metres) with part
     probabilities `probs` (N, classes). pixel_step: the side of the pixel subsample (each
     point stands for pixel_step^2 pixels), so the confidence is an area. blend (20,): for the
     BOUNDARY joints the share along the line between their two parts' modes (nan: use the
-    mode of the pooled parts)."""
+    mode of the pooled parts). seeds: mean-shift seeds per joint (`mean_shift`);
+    reference: the numpy mean shift instead of the compiled one."""
     pooled = probs @ pooling_matrix(probs.shape[1])            # (N, 20)
     pooled = np.concatenate([pooled, probs @ _boundary_matrix(probs.shape[1])], axis=1)
     z = points[:, 2]
@@ -340,8 +361,9 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     # one mean shift for the joints, the boundary parts and the pairs
     share = np.concatenate([np.zeros(len(w)), np.ones(len(pw))])   # pairs: seeds on both limbs
     seed_modes, seed_dens = mean_shift(points, np.concatenate([w, pw]),
-                                       np.concatenate([bw, pair_bw]), every_seed=True,
-                                       seed_share=share)
+                                       np.concatenate([bw, pair_bw]), seeds=seeds,
+                                       every_seed=True, seed_share=share,
+                                       reference=reference)
     rows = len(w)
     best = np.argmax(seed_dens[:rows], axis=1)
     all_modes = seed_modes[np.arange(rows), best]

@@ -16,6 +16,7 @@ pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tra
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, JOINT_NAMES, TrackingState
+from .budget import FULL_SEEDS, FrameBudget
 from .features import person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
@@ -72,7 +74,14 @@ def smoothing_parameters(name: str | SmoothParameters | None) -> SmoothParameter
 class Tracker:
     def __init__(self, intrinsics: DepthIntrinsics, model: TrackerModel | None = None,
                  smoothing: str | SmoothParameters | None = "default", max_points: int = 1200,
-                 segmenter: Segmenter | None = None):
+                 segmenter: Segmenter | None = None, budget_ms: float = 0.0,
+                 reference: bool = False):
+        """budget_ms > 0: the tracker keeps each frame near that many milliseconds by
+        classifying fewer pixels and running fewer mean-shift seeds while it runs over
+        (`budget.FrameBudget`). reference: the numpy forest walk and mean shift
+        (`Forest.predict_reference`, `proposals.mean_shift`) instead of the compiled ones,
+        the same results more slowly; otherwise the compiled code is made ready here, so
+        that the first frame does not wait for it."""
         self.input_intrinsics = intrinsics
         self.halve = intrinsics.width >= 640
         self.intrinsics = half_intrinsics(intrinsics) if self.halve else intrinsics
@@ -82,6 +91,11 @@ class Tracker:
         params = smoothing_parameters(smoothing)
         self.filter = JointFilter(params) if params is not None else None
         self.max_points = max_points
+        self.seeds = FULL_SEEDS
+        self.budget = FrameBudget(budget_ms, max_points) if budget_ms > 0 else None
+        self.reference = reference
+        if not reference:
+            self.model.warm_up()
         self._person = 0
         self._pelvis_widths: list[float] = []     # this person's, learned as bone lengths
         self.width_frames = 300
@@ -104,7 +118,8 @@ class Tracker:
         if top_cut_m is None:
             top_cut_m = top_cut_width(mask, depth_mm, self.intrinsics.fx)
         probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx,
-                                     top_cut_m >= m.cut_width_m and m.cut_forest is not None)
+                                     top_cut_m >= m.cut_width_m and m.cut_forest is not None,
+                                     reference=self.reference)
         return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
 
     def push_m(self) -> np.ndarray:
@@ -140,6 +155,16 @@ class Tracker:
         return np.ascontiguousarray(d, dtype=np.uint16)
 
     def update(self, depth_mm: np.ndarray) -> TrackedFrame:
+        if self.budget is None:
+            return self._update(depth_mm)
+        self.max_points, self.seeds = self.budget.work()
+        start = time.perf_counter()
+        try:
+            return self._update(depth_mm)
+        finally:
+            self.budget.after(time.perf_counter() - start)
+
+    def _update(self, depth_mm: np.ndarray) -> TrackedFrame:
         d = self.tracking_frame(depth_mm)
         seg = self.segmenter.update(d)
         nan = np.full((JOINT_COUNT, 3), np.nan)
@@ -161,7 +186,7 @@ class Tracker:
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, self.push_m(), m.bandwidth,
-                        m.blend)
+                        m.blend, seeds=self.seeds, reference=self.reference)
         self._note_pelvis_width(props.pelvis_width, top_cut)
         sided, conf = resolve_sides(props.positions, props.confidence, props.pair_modes,
                                     props.pair_conf, props.pair_left, props.side, PAIRS,

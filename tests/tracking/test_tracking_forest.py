@@ -1,4 +1,5 @@
-"""Depth-comparison features and the numpy forest, against hand values and scikit-learn."""
+"""Depth-comparison features and the forest (compiled and numpy), against hand values and
+scikit-learn."""
 
 import numpy as np
 import pytest
@@ -93,6 +94,8 @@ def test_path_only_inference_equals_sklearn():
     assert ours.shape == (len(rows), 32)
     np.testing.assert_allclose(ours[:, rf.classes_], theirs, atol=1e-6)
     assert np.all(ours[:, [0, 9, 31]] == 0)
+    # the numpy walk is the same arithmetic: the same float32 probabilities, bit for bit
+    np.testing.assert_array_equal(forest.predict_reference(dm, rows, cols, 100.0), ours)
     # tree by tree: the leaf each pixel reaches is sklearn's apply()
     leaves = forest.leaves(dm, rows, cols, 100.0)
     for t, est in enumerate(rf.estimators_):
@@ -110,7 +113,7 @@ def test_inference_evaluates_only_the_features_on_the_path(monkeypatch):
         evaluated.append(len(r))
         return real(flat, shape, r, *rest)
     monkeypatch.setattr(forest_mod, "probe_features", counting)
-    forest.predict(dm, rows, cols, 100.0)
+    forest.predict_reference(dm, rows, cols, 100.0)
     # one feature per pixel per level per tree at most: the decision path lengths
     path = sum(int(est.decision_path(x).sum()) - len(rows) for est in rf.estimators_)
     assert sum(evaluated) == path

@@ -1,0 +1,227 @@
+"""The tracker's two hot loops compiled with numba: the forest walk and the weighted mean
+shift. Each does the arithmetic of its numpy reference (`forest.Forest.predict_reference`,
+`proposals.mean_shift_reference`) in the same order and precision, pixel by pixel and point
+by point, without the reference's per-level gathers and padded tables: the forest's
+probabilities come out identical, the mean shift's modes within float rounding (the
+reference's matrix products sum in another order).
+
+numba caches the compiled code (`cache=True`) beside this file; where that folder is not
+writable (a system install under systemd's ProtectSystem=strict) the cache goes to the
+state folder (`paths.default_state`), set before numba is imported since numba reads
+NUMBA_CACHE_DIR only then. Compiling costs a few seconds once per machine and Python
+version; `warm_up` does it (or loads the cache) before the first frame needs it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+if "NUMBA_CACHE_DIR" not in os.environ and \
+        not os.access(Path(__file__).resolve().parent, os.W_OK):
+    from ..paths import default_state
+    os.environ["NUMBA_CACHE_DIR"] = str(default_state() / "numba-cache")
+
+import numba  # noqa: E402
+
+from llvmlite import ir  # noqa: E402
+from numba.core import cgutils  # noqa: E402
+from numba.extending import intrinsic  # noqa: E402
+
+_jit = numba.njit(cache=True, nogil=True, boundscheck=False, fastmath=False)
+
+
+@intrinsic
+def _prefetch_row(typingctx, array, row):
+    """Ask the CPU to fetch the start of row `row` of a 2-D array into cache without
+    waiting for it (LLVM's prefetch: read, high locality, data)."""
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        intp = numba.types.intp
+        index = context.cast(builder, args[1], signature.args[1], intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary,
+                                       [index, context.get_constant(intp, 0)],
+                                       wraparound=False)
+        i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+            "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0),
+                          ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+    return numba.types.void(array, row), codegen
+
+
+@_jit
+def forest_probabilities(flat, h, w, rows, cols, scale, table, float_table, pool, roots,
+                         leaf_probs, background):
+    """(N, classes) float32: the mean over the trees of the leaf distribution each pixel
+    reaches. table: `Forest.walk_table`, float_table the same memory as float32; pool
+    (F, 4) float32 offsets; flat as `features.flat_image`; scale as `features.pixel_scale`.
+
+    The walk goes one level of one tree at a time for all the pixels still in it, and asks
+    for each pixel's next node as soon as it knows it: by the time the level comes back to
+    that pixel its node has arrived from memory (a pixel's next node depends on its last,
+    so walking one pixel to its leaf would wait for every fetch in turn)."""
+    n = rows.shape[0]
+    classes = leaf_probs.shape[1]
+    out = np.zeros((n, classes), np.float32)
+    node = np.empty(n, np.int64)
+    alive = np.empty(n, np.int64)
+    # a negative probe wraps to a huge unsigned one: one comparison per axis
+    uh, uw = np.uint64(h), np.uint64(w)
+    for t in range(roots.shape[0]):
+        for i in range(n):
+            node[i] = roots[t]
+            alive[i] = i
+        count = n
+        while count > 0:
+            kept = 0
+            for a in range(count):
+                i = alive[a]
+                nd = node[i]
+                f = table[nd, 1]
+                if f < 0:
+                    _prefetch_row(leaf_probs, table[nd, 2])
+                    continue
+                r, c, s = rows[i], cols[i], scale[i]
+                # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`
+                pr = r + np.int64(np.rint(pool[f, 1] * s))
+                pc = c + np.int64(np.rint(pool[f, 0] * s))
+                u = flat[pr * w + pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
+                    else background
+                pr = r + np.int64(np.rint(pool[f, 3] * s))
+                pc = c + np.int64(np.rint(pool[f, 2] * s))
+                v = flat[pr * w + pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
+                    else background
+                child = table[nd, 2] if u - v <= float_table[nd, 0] else table[nd, 3]
+                _prefetch_row(table, child)
+                node[i] = child
+                alive[kept] = i
+                kept += 1
+            count = kept
+        for i in range(n):
+            p = table[node[i], 2]
+            for k in range(classes):
+                out[i, k] += leaf_probs[p, k]
+    trees = np.float32(roots.shape[0])
+    for i in range(n):
+        for k in range(classes):
+            out[i, k] /= trees
+    return out
+
+
+@_jit
+def seed_candidates(counts, seed_share, most):
+    """(J, most) the ranks (0 = heaviest point) of each row's seed candidates, -1 past the
+    row's own number, as `proposals.seed_ranks` gives them for the reference's batches: rows
+    are batched by point count within a factor of 4 (ceil(log2(count) / 2) alike), and a
+    row has as many candidates as the largest count of its batch, at most `most`."""
+    j_count = counts.shape[0]
+    level = np.full(j_count, -1, np.int64)
+    for j in range(j_count):
+        if counts[j] > 0:
+            level[j] = np.int64(math.ceil(math.log2(counts[j]) / 2))
+    ranks = np.full((j_count, most), -1, np.int64)
+    for j in range(j_count):
+        if level[j] < 0:
+            continue
+        batch_max = 0
+        for o in range(j_count):
+            if level[o] == level[j]:
+                batch_max = max(batch_max, counts[o])
+        top = min(batch_max, most)
+        # np.round(np.linspace(0, 1, top) * (span - 1)), in numpy's arithmetic
+        span = max(min(counts[j], top), np.int64(np.rint(counts[j] * seed_share[j])))
+        step = 1.0 / (top - 1) if top > 1 else 0.0
+        for c in range(top):
+            at = 1.0 if c == top - 1 else c * step
+            ranks[j, c] = np.int64(np.rint(at * (span - 1)))
+    return ranks
+
+
+@_jit
+def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, most):
+    """Every row's modes (J, K, 3) and densities (J, K) from K seeds, as
+    `proposals._mean_shift_rows` and its batches (`proposals.mean_shift` says how the seeds
+    are chosen; `seed_candidates` which). Rows of no weight come out nan with density 0."""
+    j_count, n = weights.shape
+    modes = np.full((j_count, seeds, 3), np.nan)
+    dens = np.zeros((j_count, seeds))
+    counts = np.zeros(j_count, np.int64)
+    for j in range(j_count):
+        for i in range(n):
+            if weights[j, i] > 0:
+                counts[j] += 1
+    spread = seed_candidates(counts, seed_share, most)
+    order = np.empty(n, np.int64)
+    for j in range(j_count):
+        m_count = 0
+        for i in range(n):
+            if weights[j, i] > 0:
+                order[m_count] = i
+                m_count += 1
+        if m_count == 0:
+            continue
+        # heaviest first, ties in index order (a stable sort of the negated weights)
+        idx = order[:m_count][np.argsort(-weights[j, order[:m_count]], kind="mergesort")]
+        pw = weights[j, idx]
+        pp = points[idx]
+        p2 = (pp * pp).sum(axis=1)
+        # seeds: the heaviest candidate, then greedily the farthest from those so far
+        top = 0
+        while top < most and spread[j, top] >= 0:
+            top += 1
+        cand = pp[spread[j, :top]]
+        far = np.full(top, np.inf)
+        m = np.empty((seeds, 3))
+        m[0] = cand[0]
+        for s in range(1, seeds):
+            best = 0
+            for c in range(top):
+                d = (cand[c, 0] - m[s - 1, 0]) ** 2 + (cand[c, 1] - m[s - 1, 1]) ** 2 + \
+                    (cand[c, 2] - m[s - 1, 2]) ** 2
+                if d < far[c]:
+                    far[c] = d
+                if far[c] > far[best]:
+                    best = c
+            m[s] = cand[best]
+        inv_b2 = 1.0 / bandwidth[j] ** 2
+        for s in range(seeds):
+            mx, my, mz = m[s, 0], m[s, 1], m[s, 2]
+            for it in range(iterations + 1):
+                # |m - x|^2 = |m|^2 + |x|^2 - 2 m.x, as the reference's matrix products
+                m2 = mx * mx + my * my + mz * mz
+                total = 0.0
+                sx = sy = sz = 0.0
+                for i in range(m_count):
+                    d2 = m2 + p2[i] - 2.0 * (mx * pp[i, 0] + my * pp[i, 1] + mz * pp[i, 2])
+                    kw = pw[i] * math.exp(-max(d2, 0.0) * inv_b2)
+                    total += kw
+                    sx += kw * pp[i, 0]
+                    sy += kw * pp[i, 1]
+                    sz += kw * pp[i, 2]
+                if it == iterations:
+                    break
+                if total > 0:
+                    d = max(total, 1e-300)
+                    mx, my, mz = sx / d, sy / d, sz / d
+            modes[j, s, 0], modes[j, s, 1], modes[j, s, 2] = mx, my, mz
+            dens[j, s] = total
+    return modes, dens
+
+
+def warm_up() -> None:
+    """Compile both kernels (or load them from numba's cache) on a tiny input, so the first
+    real frame does not pay it."""
+    one = np.zeros(1, np.int64)
+    table = np.array([[0, -1, 0, -1]], np.int32)            # one tree, one leaf
+    forest_probabilities(np.zeros(5, np.float32), 2, 2, one, one, np.ones(1, np.float32),
+                         table, table.view(np.float32), np.zeros((1, 4), np.float32),
+                         np.zeros(1, np.int32),
+                         np.ones((1, 2), np.float32), np.float32(10.0))
+    mean_shift_rows(np.zeros((1, 3)), np.ones((1, 1)), np.ones(1), 2, 1, np.zeros(1), 48)

@@ -1,0 +1,115 @@
+"""The compiled forest walk and mean shift against the numpy implementation they replaced
+(kept as the reference, `reference=True`): the same probabilities bit for bit, the same
+modes to float rounding, and the same skeletons, on real Kinect depth and on renders."""
+
+import numpy as np
+import pytest
+
+from kiosk_mocap.body.motion import Motion
+from kiosk_mocap.body.stage import StageOptions, build_sequence
+from kiosk_mocap.sensor.depth import DepthIntrinsics
+from kiosk_mocap.tracking.features import person_depth
+from kiosk_mocap.tracking.model import TrackerModel
+from kiosk_mocap.tracking.proposals import mean_shift
+from kiosk_mocap.tracking.tracker import Tracker
+
+from realdata import DATA, full_set
+
+CLIP = DATA / "cmu" / "cmu_08_02.bvh"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return TrackerModel.load()
+
+
+def utd(name):
+    with np.load(full_set("utdmhad") / f"{name}.npz") as z:
+        depth = z["depth_mm"]
+        intr = DepthIntrinsics(fx=float(z["fx"]), fy=float(z["fy"]), cx=float(z["cx"]),
+                               cy=float(z["cy"]), width=depth.shape[2], height=depth.shape[1])
+    return depth, intr
+
+
+def test_forest_walk_equals_the_numpy_walk_on_real_depth(model):
+    depth, intr = utd("a10_s1_t1")
+    for frame in depth[::18]:
+        mask = frame > 0
+        rows, cols = np.nonzero(mask)
+        dm = person_depth(frame, mask)
+        # every pixel, the image's edges included (probes off the image read as background)
+        for forest in (model.forest, model.cut_forest):
+            fast = forest.predict(dm, rows, cols, intr.fx)
+            np.testing.assert_array_equal(fast, forest.predict_reference(dm, rows, cols,
+                                                                         intr.fx))
+        assert fast.shape == (len(rows), forest.classes)
+        np.testing.assert_allclose(fast.sum(axis=1), 1.0, atol=1e-3)   # float16 leaves
+
+
+def test_forest_walk_on_probes_off_the_image_and_no_pixels(model):
+    rng = np.random.default_rng(0)
+    dm = rng.uniform(0.8, 4.0, (24, 32)).astype(np.float32)
+    rows = np.array([0, 0, 23, 23, 12])
+    cols = np.array([0, 31, 0, 31, 16])
+    f = model.forest
+    np.testing.assert_array_equal(f.predict(dm, rows, cols, 285.0),
+                                  f.predict_reference(dm, rows, cols, 285.0))
+    empty = f.predict(dm, rows[:0], cols[:0], 285.0)
+    assert empty.shape == (0, f.classes)
+
+
+def test_mean_shift_equals_the_numpy_one_with_ties_and_rows_of_every_size():
+    rng = np.random.default_rng(1)
+    pts = rng.normal(0, 0.3, (400, 3)) + [0, 0, 2.5]
+    w = rng.uniform(0, 1, (12, 400))
+    w[w < 0.6] = 0                                  # ~160 points a row
+    w[1, 10:] = 0                                   # 10 points
+    w[2, 3:] = 0                                    # fewer points than seeds
+    w[3] = 0                                        # none
+    w[4, :300] = 0.5                                # ties: the heaviest rank in index order
+    w[5] = np.where(rng.uniform(size=400) < 0.02, 1.0, 0.0)
+    bw = rng.uniform(0.05, 0.12, 12)
+    share = np.where(np.arange(12) % 2 == 0, 1.0, 0.0)
+    for seeds in (2, 4):
+        ma, da = mean_shift(pts, w, bw, seeds=seeds, every_seed=True, seed_share=share)
+        mb, db = mean_shift(pts, w, bw, seeds=seeds, every_seed=True, seed_share=share,
+                            reference=True)
+        assert ma.shape == (12, seeds, 3)
+        np.testing.assert_array_equal(np.isnan(ma), np.isnan(mb))
+        np.testing.assert_allclose(ma, mb, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(da, db, rtol=1e-9)
+        assert np.isnan(ma[3]).all() and (da[3] == 0).all()
+
+
+def _same_skeletons(fast, ref):
+    assert len(fast) == len(ref)
+    tracked = 0
+    for a, b in zip(fast, ref):
+        np.testing.assert_array_equal(a.states, b.states)
+        np.testing.assert_array_equal(np.isnan(a.positions), np.isnan(b.positions))
+        np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(a.smoothed, b.smoothed, rtol=0, atol=1e-6)
+        tracked += int((a.states == 2).sum())
+    return tracked
+
+
+def _track(tracker, frames):
+    return [tracker.update(f) for f in frames]
+
+
+def test_tracker_gives_the_reference_skeletons_on_real_kinect_depth(model):
+    depth, intr = utd("a1_s2_t1")
+    # half a second of the empty (background removed) room first, then the person
+    frames = [np.zeros_like(depth[0])] * 15 + list(depth[:40])
+    fast = _track(Tracker(intr, model), frames)
+    ref = _track(Tracker(intr, model, reference=True), frames)
+    assert _same_skeletons(fast, ref) > 100               # Tracked joints to compare
+
+
+def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
+    seq = build_sequence(Motion.load(CLIP), StageOptions(distance=2.2, body=13, seed=4,
+                                                         width=640))
+    frames = [seq.frame(k).mm for k in range(0, 60, 2)]
+    fast = _track(Tracker(seq.camera.intrinsics, model), frames)
+    ref = _track(Tracker(seq.camera.intrinsics, model, reference=True), frames)
+    assert _same_skeletons(fast, ref) > 0
