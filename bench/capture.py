@@ -16,9 +16,11 @@ under 60% of one core.
 
 --soak MINUTES: a kiosk visit scene instead (a person walks in, stands, walks out, again and
 again) in auto mode, so a take is recorded every visit, while viewers connect and leave every
-few seconds. Printed: the service's resident memory and open file descriptors after the first
-minute and at the end (targets: growth under 5 MB, none leaked), takes recorded and whether
-every one is valid (sidecar checksum, readable), frames dropped.
+few seconds. Printed: the service's resident memory and open file descriptors at rest (auto
+mode off for a moment, no take open, no viewer) after the first minute and at the end
+(targets: growth under 5 MB, none leaked; any descriptor more at the end is named), takes
+recorded and whether every one is valid once the service has stopped (sidecar complete and
+matching, readable), frames dropped.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -69,8 +72,10 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def open_fds(pid: int) -> int:
-    return len(os.listdir(f"/proc/{pid}/fd"))
+def open_fds(pid: int) -> list[str]:
+    """What each of the process's descriptors is open on."""
+    fds = Path(f"/proc/{pid}/fd")
+    return sorted(os.readlink(fds / fd) for fd in os.listdir(fds))
 
 
 def tracker_alone(scene: Path, frames: int = 150) -> tuple[float, float]:
@@ -123,7 +128,9 @@ def start_service(scene: Path, work: Path, *extra: str) -> tuple[subprocess.Pope
     proc = subprocess.Popen([sys.executable, "-m", "kiosk_mocap.cli", "serve", "--sensor",
                              f"replay:{scene}", "--spool", str(work / "spool"), "--socket",
                              str(socket), "--free-space-floor", "0", *extra],
-                            stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+                            stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
+                            # its takes queue jobs: into a queue of its own, not the user's
+                            env={**os.environ, "XDG_STATE_HOME": str(work / "state")})
     client = CaptureClient(socket)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -201,6 +208,23 @@ def steady(args, scene: Path, work: Path) -> None:
           f"({viewers[0].silhouettes + viewers[1].silhouettes} silhouettes decoded)")
 
 
+def quiet_moment(client: CaptureClient, timeout_s: float = 60) -> tuple[float, list[str]]:
+    """Resident MB and open descriptors with auto mode off, no take open and no viewer: the
+    same state at the start and the end, so that a take's two descriptors (the XML and its
+    fsync twin) or a viewer's socket are not counted as leaks."""
+    client.auto(False)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        status = client.status()
+        if status["state"] in ("waiting", "ready") and status["viewers"] == 0:
+            break
+        time.sleep(0.5)
+    else:
+        raise SystemExit(f"the service did not come to rest: {status['state']}, "
+                         f"{status['viewers']} viewers")
+    return rss_mb(status["pid"]), open_fds(status["pid"])
+
+
 def soak(args, scene: Path, work: Path) -> None:
     proc, socket = start_service(scene, work, "--auto", "--countdown", "1", "--min-take", "1")
     client = CaptureClient(socket)
@@ -217,39 +241,48 @@ def soak(args, scene: Path, work: Path) -> None:
             while len([c for c in comings if c.is_alive()]) > 3:
                 stop.wait(0.2)
 
-    churn = threading.Thread(target=viewers_come_and_go, daemon=True)
-    try:
+    def churn_for(seconds: float) -> None:
+        stop.clear()
+        churn = threading.Thread(target=viewers_come_and_go, daemon=True)
         churn.start()
-        time.sleep(min(60, args.soak * 60 / 4))
-        start = (rss_mb(proc.pid), open_fds(proc.pid), client.status())
-        end_at = time.monotonic() + args.soak * 60
-        while time.monotonic() < end_at:
-            time.sleep(5)
+        time.sleep(seconds)
         stop.set()
         churn.join(10)
         for v in comings:
             v.join(10)
-        time.sleep(2)
-        end = (rss_mb(proc.pid), open_fds(proc.pid), client.status())
-        takes = client.takes()
+
+    try:
+        # a first minute of takes and viewers: what is made once (the queue's connection,
+        # caches) is made before the start is measured
+        churn_for(min(60, args.soak * 60 / 4))
+        start = (*quiet_moment(client), client.status())
+        client.auto(True)
+        churn_for(args.soak * 60)
+        end = (*quiet_moment(client), client.status())
     finally:
         client.close()
         stop_service(proc, socket)
+    # every take in the spool, the one SIGTERM closed included, checked once the service is gone
+    xmls = sorted((work / "spool" / "takes").glob("*/*.xml"))
     valid = 0
-    for t in takes:
-        xml = work / "spool" / t["path"]
+    for xml in xmls:
         try:
-            if sidecar.verify(xml) and len(read_take(xml)) == t["frames"]:
+            if sidecar.verify(xml) and sidecar.read_sidecar(xml)["status"] == "complete":
+                read_take(xml)
                 valid += 1
+            else:
+                print(f"  {xml.name}: its sidecar does not match it or says it is unfinished")
         except Exception as exc:                 # reported, not raised: the soak goes on
-            print(f"  {t['id']}: {exc}")
+            print(f"  {xml.name}: {exc}")
     load = os.getloadavg()
     print(f"soak: {args.soak:g} min of auto mode on replay:{scene.name}, {len(comings)} "
           f"viewers came and went; load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
     print(f"  resident memory {start[0]:.1f} MB -> {end[0]:.1f} MB ({end[0] - start[0]:+.1f} MB)"
           f"   target growth < 5 MB")
-    print(f"  open file descriptors {start[1]} -> {end[1]}   target none leaked")
-    print(f"  takes: {len(takes)} recorded, {valid} valid   target all valid")
+    print(f"  open file descriptors {len(start[1])} -> {len(end[1])}   target none leaked")
+    for target, more in sorted((Counter(end[1]) - Counter(start[1])).items()):
+        print(f"    {more} more at the end: {target}")
+    print(f"  takes: {len(xmls)} recorded, {valid} valid   target all valid")
     print(f"  frames dropped during the soak: {end[2]['dropped_frames'] - start[2]['dropped_frames']}"
           f" of {end[2]['frames'] - start[2]['frames']}   target 0")
 
