@@ -320,7 +320,8 @@ class MocapApp(App):
         self.load_playback(takes[:1], join=False)
 
     def action_interpolate(self) -> None:
-        takes = self.selected_takes()
+        # Joined in the order they were recorded, whatever order the list shows them in.
+        takes = sorted(self.selected_takes(), key=lambda take: (take.date, take.id))
         if len(takes) < 2:
             self.report("interpolate: mark two or more takes with space first")
             return

@@ -63,7 +63,7 @@ def run(scenario):
 
 def test_the_state_and_counts_follow_the_service(service):
     async def scenario():
-        app = MocapApp(service.socket, profile=PROFILES["default"])
+        app = MocapApp(service.socket, config=service.config, profile=PROFILES["default"])
         async with app.run_test(size=SIZE) as pilot:
             await until(pilot, lambda: app.live is not None and app.live.state == "ready",
                         what="a tracked person")
@@ -90,7 +90,7 @@ def test_the_state_and_counts_follow_the_service(service):
 
 def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
     async def scenario():
-        app = MocapApp(service.socket, profile=PROFILES["default"])
+        app = MocapApp(service.socket, config=service.config, profile=PROFILES["default"])
         async with app.run_test(size=SIZE) as pilot:
             takes_before = set(app.query_one(TakeList).takes)
             await record_a_visitor(pilot, app)
@@ -111,6 +111,10 @@ def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
             sidecar = read_sidecar(service.spool / row.path)
             assert row.frames == sidecar["frame_count"] > 0
             assert row.duration_s == pytest.approx(sidecar["duration_s"], abs=0.05)
+            # Its jobs: the service queued the configured kinds (no worker runs them here).
+            await until(pilot, lambda: set(table.takes[take_id].jobs) == {"convert", "report"}, 20,
+                        f"{take_id}'s jobs in the list")
+            assert set(table.takes[take_id].jobs.values()) <= {"queued", "running", "done"}
             # Select it and play it: the live view turns to the orbit camera.
             table.move_cursor(row=table.get_row_index(take_id))
             table.focus()
@@ -156,7 +160,7 @@ def test_r_records_a_take_that_appears_in_the_list_and_p_plays_it(service):
 
 def test_the_kiosk_cannot_be_quit_and_tells_the_person_what_to_do(service):
     async def scenario():
-        app = MocapApp(service.socket, kiosk=True, profile=PROFILES["kiosk"])
+        app = MocapApp(service.socket, config=service.config, kiosk=True, profile=PROFILES["kiosk"])
         async with app.run_test(size=(80, 24)) as pilot:
             await until(pilot, lambda: app.live is not None, what="the first state")
             for key in ("q", "ctrl+q", "ctrl+c", "ctrl+p", "escape", "ctrl+z"):
@@ -176,7 +180,7 @@ def test_the_kiosk_cannot_be_quit_and_tells_the_person_what_to_do(service):
 
 def test_the_app_loses_and_regains_the_service(service):
     async def scenario():
-        app = MocapApp(service.socket, profile=PROFILES["default"])
+        app = MocapApp(service.socket, config=service.config, profile=PROFILES["default"])
         async with app.run_test(size=SIZE) as pilot:
             await until(pilot, lambda: app.live is not None, what="the first state")
             # Stopped as systemd stops it, then started again.

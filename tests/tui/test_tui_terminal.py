@@ -126,7 +126,8 @@ INSTRUCTIONS = ("Step onto the mark", "Hold still", "Get ready", "Recording", "S
 
 
 def app_args(service) -> list[str]:
-    return ["--attach", "--socket", str(service.socket), "--spool", str(service.spool)]
+    return ["--attach", "--socket", str(service.socket), "--spool", str(service.spool),
+            "--config", str(service.config_path)]
 
 
 def test_at_80x24_the_silhouette_the_countdown_and_the_take_are_on_screen(service, terminal):
