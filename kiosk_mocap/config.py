@@ -218,7 +218,10 @@ class CaptureConfig:
     min_take_s: float = _key(2.0, _number(0, 3600))
     max_take_s: float = _key(120.0, _number(0, 3600, above=True))
     free_space_floor_mb: int = _key(200, _number(0, whole=True))
-    tracker_budget_ms: float = _key(0.0, _number(0, 1000))   # 0 = no budget
+    # ms of tracking a frame may take (0 = no budget): a third of the 33 ms frame, so that
+    # USB, recording and viewers keep the rest on a box two or three times slower than
+    # the one the tracker was measured on (docs/capture.md)
+    tracker_budget_ms: float = _key(12.0, _number(0, 1000))
 
 
 @dataclass(frozen=True)

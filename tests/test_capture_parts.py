@@ -9,7 +9,6 @@ import pytest
 
 from kiosk_mocap.capture import protocol as P
 from kiosk_mocap.capture.auto import AreaLimits, AutoTrigger
-from kiosk_mocap.capture.budget import MIN_POINTS, TrackerBudget
 from kiosk_mocap.capture.live import (decode_silhouette, downsample_mask, encode_silhouette,
                                       project_joints, run_lengths)
 from kiosk_mocap.capture.spool import Spool
@@ -169,19 +168,3 @@ def test_one_service_per_spool(tmp_path):
         Spool(tmp_path).open()
     one.close()
     Spool(tmp_path).open()
-
-
-def test_a_tracker_budget_trades_pixels_for_time_and_gives_them_back():
-    class Tracker:
-        max_points = 1200
-
-    tracker = Tracker()
-    budget = TrackerBudget(20, 1200)
-    for _ in range(60):
-        budget.after(0.040, tracker)          # twice over the budget
-    assert MIN_POINTS <= tracker.max_points < 300 * 1.1
-    for _ in range(200):
-        budget.after(0.005, tracker)          # well under it
-    assert tracker.max_points == 1200
-    TrackerBudget(0, 1200).after(1.0, tracker)      # no budget: left alone
-    assert tracker.max_points == 1200

@@ -20,7 +20,7 @@ CONTRACT_DEFAULTS = {
     "socket": {"path": "", "group": "kiosk-mocap"},
     "capture": {"countdown_s": 3.0, "auto": False, "auto_hold_s": 1.0, "auto_min_distance_m": 1.2,
                 "auto_max_distance_m": 3.5, "min_take_s": 2.0, "max_take_s": 120.0,
-                "free_space_floor_mb": 200, "tracker_budget_ms": 0},
+                "free_space_floor_mb": 200, "tracker_budget_ms": 12.0},
     "queue": {"url": ""},
     "jobs": {"on_new_take": ("convert", "report"), "profiles": ("humanik", "thesis", "kinect"),
              "units": "cm", "formats": ("bvh",), "keep_days": 30.0},

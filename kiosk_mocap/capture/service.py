@@ -36,7 +36,6 @@ from ..sensor.stream import StreamEnded
 from ..sensor.transport import DeviceGone, UsbError
 from . import protocol as P
 from .auto import AreaLimits, AutoTrigger
-from .budget import TrackerBudget
 from .catalogue import delete_take, list_takes
 from .events import describe_person, state_event, take_event
 from .notify import Watchdog, sd_notify
@@ -53,9 +52,8 @@ READ_TIMEOUT_S = 0.7          # no frame for this long: the sensor is lost (the 
 REOPEN_EVERY_S = 0.25
 MAX_COUNTDOWN_S = 60.0
 PERSON_FLAG_S = 1.0           # how long "lost"/"switched" stay up for viewers to see
-LATENCIES = 4096
+LATENCIES = 4096              # frames of timing kept for status (the benchmark reads them)
 HALF_FRAME_S = 0.5 / 30
-MIN_POINTS = 300              # the fewest pixels a tracker budget may leave the forest              # frames of timing kept for status (the benchmark reads them)
 
 TakeHook = Callable[[Path], None]
 
@@ -128,6 +126,9 @@ class CaptureService:
             if self._model is None:
                 from ..tracking.model import TrackerModel
                 self._model = TrackerModel.load()
+            # the tracker's compiled code and walk tables, before READY and before the
+            # first frame, not when the sensor comes (`TrackerModel.warm_up`)
+            self._model.warm_up()
             for event in recover_takes(self.spool):
                 self._hand_on(event)
             self._free_bytes = self.spool.free_bytes()
@@ -239,8 +240,8 @@ class CaptureService:
             self._set_state("sensor-lost", f"no sensor: {exc.message}; waiting for it")
             return False
         self.tracker = Tracker(self.kinect.intrinsics, self._model,
-                               smoothing=self.settings.smoothing)
-        self._budget = TrackerBudget(self.settings.tracker_budget_ms, self.tracker.max_points)
+                               smoothing=self.settings.smoothing,
+                               budget_ms=self.settings.tracker_budget_ms)
         self._trigger.reset()
         self._person = 0
         return True
@@ -298,7 +299,6 @@ class CaptureService:
         tracked = self.tracker.update(frame.mm)
         now = time.monotonic()
         self.track_times.append(now - t0)
-        self._budget.after(now - t0, self.tracker)
         self.frames += 1
         if self._last_arrival is not None:
             gap = max(arrived - self._last_arrival, 1e-3)

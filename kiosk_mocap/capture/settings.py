@@ -16,7 +16,7 @@ class CaptureSettings:
     min_take_s: float = 2.0
     max_take_s: float = 120.0
     free_space_floor_mb: float = 200
-    tracker_budget_ms: float = 0
+    tracker_budget_ms: float = 12.0
     smoothing: str = "default"
     socket_group: str = "kiosk-mocap"
 

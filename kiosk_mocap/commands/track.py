@@ -6,6 +6,9 @@ joint filter) and writes TAKE.xml (+ its JSON sidecar) with the 20 joints and th
 states per frame. --smoothing picks the joint filter: default (the SDK's defaults), none, or
 a named preset; --raw-output also writes the unsmoothed skeletons as a second take. Frame
 times come from the recording's wall-clock times. The take appears whole or not at all.
+--budget-ms N keeps each frame near N milliseconds of tracking, as the capture service
+does: while frames take longer the tracker classifies fewer pixels and runs fewer
+mean-shift seeds, some accuracy for time, and goes back up when they fit again.
 """
 
 from __future__ import annotations
@@ -38,6 +41,9 @@ def add_parser(subparsers, name):
                    help="the joint filter: default, none, or a preset name")
     p.add_argument("--raw-output", default=None, metavar="RAW.xml",
                    help="also write the unsmoothed skeletons as a take")
+    p.add_argument("--budget-ms", type=float, default=0.0, metavar="N",
+                   help="milliseconds of tracking a frame may take; over it, fewer pixels "
+                        "and mean-shift seeds (default 0: no budget, full work every frame)")
     return p
 
 
@@ -58,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     if args.raw_output is not None:
         _check_output(Path(args.raw_output))
     params = smoothing_parameters(args.smoothing)
+    budget = args.budget_ms
+    if not (0 <= budget <= 1000):
+        raise InputError(f"--budget-ms {budget:g}: give 0 (no budget) or milliseconds up "
+                         "to 1000, e.g. 12")
     src = Path(args.depth_dir)
     if not src.is_dir():
         raise InputError("is not a folder (a fakenect recording is a folder with INDEX.txt)", src)
@@ -65,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     model = TrackerModel.load(args.model)
     cal = reader.calibration or FALLBACK_CALIBRATION
     table = raw_to_mm_table(cal)
-    tracker = Tracker(intrinsics_from_calibration(cal), model, smoothing=params)
+    tracker = Tracker(intrinsics_from_calibration(cal), model, smoothing=params,
+                      budget_ms=budget)
     n = len(reader)
     times = np.array([e.walltime for e in reader.depth_entries], np.float64)
     times = times - times[0]
@@ -92,4 +103,8 @@ def run(args: argparse.Namespace) -> int:
     seen = (states.max(axis=1) > 0).sum()
     print(f"wrote {out}: {n} frames, a skeleton in {seen}, {100 * tracked:.0f}% of joints "
           f"Tracked", file=sys.stdout)
+    if tracker.budget is not None:
+        b = tracker.budget
+        print(f"budget {budget:g} ms: {b.over} of {n} frames ran over it; "
+              f"{b.reduced} frames tracked with fewer pixels or seeds", file=sys.stdout)
     return 0

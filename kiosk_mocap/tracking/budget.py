@@ -4,9 +4,9 @@ work once frames fit in the budget again.
 
 The tracker's time is about a fixed part (segmentation, fit) plus a part in proportion to
 the pixels it classifies and the seeds it runs (the forest walk and the mean shift), so
-the budget steers one `level` in [0, 1] that sets both (`FrameBudget.work`): the pixels
-from the tracker's own number down to `MIN_POINTS`, then the seeds from 4 down to 2 (two
-still find two limbs of a pair, `proposals.pair_candidates`). A frame over the budget
+the budget steers one `level` in [0, 1] that sets both (`FrameBudget.work`): the share of
+the tracker's own number of pixels, down to `MIN_POINTS`, then the seeds from 4 down to 2
+(two still find two limbs of a pair, `proposals.pair_candidates`). A frame over the budget
 lowers the level at once, in proportion to how far over it is; frames well under it raise
 it slowly, so one slow moment costs a few frames' accuracy and a lasting load costs the
 accuracy it must.
@@ -42,12 +42,13 @@ class FrameBudget:
         if self.level < 1.0:
             self.reduced += 1
         lo = min(MIN_POINTS, self.full_points)
-        # the upper three quarters of the level trade pixels, the lowest quarter seeds
-        share = min(1.0, self.level / 0.75)
-        points = int(round(lo + (self.full_points - lo) * share))
-        seeds = self.full_seeds if self.level >= 0.25 else \
-            MIN_SEEDS + int(self.level / 0.25 * (self.full_seeds - MIN_SEEDS))
-        return points, max(MIN_SEEDS, min(self.full_seeds, seeds))
+        # the level is the share of the full pixels, down to MIN_POINTS; below that the
+        # seeds go, from the full number down to MIN_SEEDS at level 0
+        floor = lo / self.full_points
+        points = max(lo, int(round(self.full_points * self.level)))
+        if self.level >= floor:
+            return points, self.full_seeds
+        return points, MIN_SEEDS + int((self.full_seeds - MIN_SEEDS) * self.level / floor)
 
     def after(self, seconds: float) -> None:
         """A frame took `seconds`: set the level for the next."""

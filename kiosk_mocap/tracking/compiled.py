@@ -1,15 +1,16 @@
 """The tracker's two hot loops compiled with numba: the forest walk and the weighted mean
 shift. Each does the arithmetic of its numpy reference (`forest.Forest.predict_reference`,
-`proposals.mean_shift_reference`) in the same order and precision, pixel by pixel and point
+`proposals.mean_shift(reference=True)`) in the same order and precision, pixel by pixel and point
 by point, without the reference's per-level gathers and padded tables: the forest's
 probabilities come out identical, the mean shift's modes within float rounding (the
 reference's matrix products sum in another order).
 
 numba caches the compiled code (`cache=True`) beside this file; where that folder is not
-writable (a system install under systemd's ProtectSystem=strict) the cache goes to the
-state folder (`paths.default_state`), set before numba is imported since numba reads
-NUMBA_CACHE_DIR only then. Compiling costs a few seconds once per machine and Python
-version; `warm_up` does it (or loads the cache) before the first frame needs it.
+writable (a system install under systemd's ProtectSystem=strict) in the state folder
+(`paths.default_state`), unless NUMBA_CACHE_DIR says where; with no writable place at all
+it compiles in every process (`_cache_dir`). Compiling costs some seconds of CPU once per
+machine and Python version; `warm_up` does it (or loads the cache) before the first frame
+needs it.
 """
 
 from __future__ import annotations
@@ -18,20 +19,35 @@ import math
 import os
 from pathlib import Path
 
+import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
 
-if "NUMBA_CACHE_DIR" not in os.environ and \
-        not os.access(Path(__file__).resolve().parent, os.W_OK):
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(folder, os.W_OK | os.X_OK)
+
+
+def _cache_dir() -> Path | None | bool:
+    """Where numba keeps the compiled code: None for its own choice (NUMBA_CACHE_DIR, or
+    this package's __pycache__ when writable), a folder, or False for nowhere."""
+    if numba.config.CACHE_DIR or _writable(Path(__file__).resolve().parent / "__pycache__"):
+        return None
     from ..paths import default_state
-    os.environ["NUMBA_CACHE_DIR"] = str(default_state() / "numba-cache")
+    state = default_state() / "numba-cache"
+    return state if _writable(state) else False
 
-import numba  # noqa: E402
 
-from llvmlite import ir  # noqa: E402
-from numba.core import cgutils  # noqa: E402
-from numba.extending import intrinsic  # noqa: E402
-
-_jit = numba.njit(cache=True, nogil=True, boundscheck=False, fastmath=False)
+_cache = _cache_dir()
+if _cache:
+    numba.config.CACHE_DIR = str(_cache)
+_jit = numba.njit(cache=_cache is not False, nogil=True, boundscheck=False, fastmath=False)
 
 
 @intrinsic
