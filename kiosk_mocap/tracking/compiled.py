@@ -1,5 +1,5 @@
-"""The tracker's two hot loops compiled with numba: the forest walk and the weighted mean
-shift. Each does the arithmetic of its numpy reference (`forest.Forest.predict_reference`,
+"""The tracker's hot loops compiled with numba: the forest walk and the weighted mean shift
+(with the support of its modes). Each does the arithmetic of its numpy reference (`forest.Forest.predict_reference`,
 `proposals.mean_shift(reference=True)`) in the same order and precision, pixel by pixel and point
 by point, without the reference's per-level gathers and padded tables: the forest's
 probabilities come out identical, the mean shift's modes within float rounding (the
@@ -231,6 +231,27 @@ def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, m
     return modes, dens
 
 
+@_jit
+def support(points, weights, modes, radius):
+    """(J, K): for each mode (J, K, 3) the sum of its row of weights (J, N) over the points
+    (N, 3) within radius (J,) of it, as `proposals.support`; 0 for a mode with a nan."""
+    j_count, k_count = modes.shape[0], modes.shape[1]
+    out = np.zeros((j_count, k_count))
+    for j in range(j_count):
+        r2 = radius[j] ** 2
+        for k in range(k_count):
+            mx, my, mz = modes[j, k, 0], modes[j, k, 1], modes[j, k, 2]
+            if not (math.isfinite(mx) and math.isfinite(my) and math.isfinite(mz)):
+                continue
+            total = 0.0
+            for i in range(points.shape[0]):
+                if weights[j, i] != 0.0 and (mx - points[i, 0]) ** 2 + \
+                        (my - points[i, 1]) ** 2 + (mz - points[i, 2]) ** 2 <= r2:
+                    total += weights[j, i]
+            out[j, k] = total
+    return out
+
+
 def warm_up() -> None:
     """Compile both kernels (or load them from numba's cache) on a tiny input, so the first
     real frame does not pay it."""
@@ -241,3 +262,4 @@ def warm_up() -> None:
                          np.zeros(1, np.int32),
                          np.ones((1, 2), np.float32), np.float32(10.0))
     mean_shift_rows(np.zeros((1, 3)), np.ones((1, 1)), np.ones(1), 2, 1, np.zeros(1), 48)
+    support(np.zeros((1, 3)), np.ones((1, 1)), np.zeros((1, 1, 3)), np.ones(1))

@@ -125,6 +125,27 @@ def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
 SEED_CANDIDATES = 48
 
 
+def support(points: np.ndarray, weights: np.ndarray, modes: np.ndarray, radius: np.ndarray,
+            reference: bool = False) -> np.ndarray:
+    """(J, K) the weight (J, N) of the points (N, 3) within radius (J,) of each mode
+    (J, K, 3), 0 for a mode with a nan: a mode's supporting area. Compiled
+    (`compiled.support`), or with `reference` in numpy; the same points count, the sums
+    agree to float rounding."""
+    if not reference:
+        from .compiled import support as compiled_support
+        return compiled_support(np.ascontiguousarray(points, np.float64),
+                                np.ascontiguousarray(weights, np.float64),
+                                np.ascontiguousarray(modes, np.float64),
+                                np.ascontiguousarray(radius, np.float64))
+    ok = np.isfinite(modes).all(-1)
+    out = np.zeros(modes.shape[:2])
+    if ok.any():
+        d2 = ((modes[..., None, :] - points[None, None]) ** 2).sum(-1)       # (J, K, N)
+        near = np.where(ok[..., None], d2, np.inf) <= radius[:, None, None] ** 2
+        out = (near * weights[:, None, :]).sum(-1)
+    return out
+
+
 def seed_ranks(counts: np.ndarray, top: int, seed_share: np.ndarray) -> np.ndarray:
     """(J, top) the ranks (0 = heaviest) of each row's seed candidates: the `top` heaviest,
     or for rows with a seed_share spread over that share of the row's points from the
@@ -240,11 +261,12 @@ def pair_weights(probs: np.ndarray, area: np.ndarray, min_prob: float
 
 def pair_candidates(points: np.ndarray, seed_modes: np.ndarray, seed_dens: np.ndarray,
                     wl: np.ndarray, wr: np.ndarray, bandwidth: np.ndarray,
-                    push_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    push_m: np.ndarray, reference: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Side-blind candidates of every pair (see `Proposals.pair_modes`) from the modes
     (P, K, 3) and densities (P, K) mean shift reached from every seed on the pooled
     weights: the densest mode and the densest of those farther than PAIR_SEPARATION_M
-    from it. bandwidth (P,)."""
+    from it. bandwidth (P,); reference: `support` in numpy."""
     m, dens = seed_modes, seed_dens
     p_count = len(PAIRS)
     idx = np.arange(p_count)
@@ -255,17 +277,10 @@ def pair_candidates(points: np.ndarray, seed_modes: np.ndarray, seed_dens: np.nd
     has2 = apart[idx, second] & (dens[idx, second] > 0)
     b = np.where(has2[:, None], m[idx, second], np.nan)
     modes = np.stack([a, b], axis=1)                           # (P, 2, 3)
-    conf = np.zeros((p_count, 2))
-    left = np.full((p_count, 2), 0.5)
-    ok = np.isfinite(modes).all(-1)
-    if ok.any():
-        d2 = ((modes[..., None, :] - points[None, None]) ** 2).sum(-1)       # (P, 2, N)
-        d2 = np.where(ok[..., None], d2, np.inf)
-        near = d2 <= (2 * bandwidth[:, None, None]) ** 2
-        sl = (near * wl[:, None, :]).sum(-1)
-        sr = (near * wr[:, None, :]).sum(-1)
-        conf = sl + sr
-        left = np.where(conf > 0, sl / np.maximum(conf, 1e-12), 0.5)
+    sl = support(points, wl, modes, 2 * bandwidth, reference)
+    sr = support(points, wr, modes, 2 * bandwidth, reference)
+    conf = sl + sr
+    left = np.where(conf > 0, sl / np.maximum(conf, 1e-12), 0.5)
     push = 0.5 * (push_m[PAIRS] + push_m[PAIR_RIGHT])
     pushed = push_in(modes, push)
     return pushed, conf, left
@@ -348,7 +363,7 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     point stands for pixel_step^2 pixels), so the confidence is an area. blend (20,): for the
     BOUNDARY joints the share along the line between their two parts' modes (nan: use the
     mode of the pooled parts). seeds: mean-shift seeds per joint (`mean_shift`);
-    reference: the numpy mean shift instead of the compiled one."""
+    reference: the numpy mean shift and `support` instead of the compiled ones."""
     pooled = probs @ pooling_matrix(probs.shape[1])            # (N, 20)
     pooled = np.concatenate([pooled, probs @ _boundary_matrix(probs.shape[1])], axis=1)
     z = points[:, 2]
@@ -371,11 +386,7 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     ends = all_modes[JOINT_COUNT:].reshape(-1, 2, 3)           # (B, 2, 3)
     w = w[:JOINT_COUNT]
     # confidence: supporting area within two bandwidths
-    near = np.zeros(JOINT_COUNT)
-    ok = np.isfinite(modes).all(axis=1)
-    if ok.any():
-        d2 = ((modes[ok, None, :] - points[None, :, :]) ** 2).sum(-1)
-        near[ok] = (w[ok] * (d2 <= (2 * bandwidth[ok, None]) ** 2)).sum(-1)
+    near = support(points, w, modes[:, None], 2 * bandwidth, reference)[:, 0]
     if blend is not None:
         a = blend[_BOUNDARY_JOINTS]
         line = ends[:, 0] + np.nan_to_num(a)[:, None] * (ends[:, 1] - ends[:, 0])
@@ -383,7 +394,7 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
         modes[_BOUNDARY_JOINTS[good]] = line[good]
     pushed = push_in(modes, push_m)
     pm, pc, pl = pair_candidates(points, seed_modes[rows:], seed_dens[rows:], wl, wr, pair_bw,
-                                 push_m)
+                                 push_m, reference)
     side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
                      pushed[JOINT_NAMES.index("ShoulderCenter")])
     cand = push_in(seed_modes[:JOINT_COUNT], push_m)

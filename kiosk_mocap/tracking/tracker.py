@@ -110,9 +110,8 @@ class Tracker:
         (as wide as the cut-off forest's training views were cut) that forest joins in."""
         count = int(mask.sum())
         step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
-        sub = np.zeros_like(mask)
-        sub[::step, ::step] = mask[::step, ::step]
-        rows, cols = np.nonzero(sub)
+        rows, cols = np.nonzero(mask[::step, ::step])          # the grid's pixels, in order
+        rows, cols = rows * step, cols * step
         depth_m = person_depth(depth_mm, mask)
         m = self.model
         if top_cut_m is None:

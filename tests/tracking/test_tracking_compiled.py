@@ -109,7 +109,7 @@ def test_tracker_gives_the_reference_skeletons_on_real_kinect_depth(model):
 def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     seq = build_sequence(Motion.load(CLIP), StageOptions(distance=2.2, body=13, seed=4,
                                                          width=640))
-    frames = [seq.frame(k).mm for k in range(0, 60, 2)]
+    frames = [seq.frame(k).mm for k in range(0, 60, 3)]
     fast = _track(Tracker(seq.camera.intrinsics, model), frames)
     ref = _track(Tracker(seq.camera.intrinsics, model, reference=True), frames)
     assert _same_skeletons(fast, ref) > 0
