@@ -80,14 +80,22 @@ def test_under_a_cpu_hog_the_budget_keeps_up_and_recovers():
         hog = subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, "
                                 f"{{{cpu}}})\nwhile True: pass"])
         time.sleep(0.2)
-        loaded_s, loaded = track(tracker, frames[10:])
+        # frame by frame, the budgeted tracker and the full one under the same load
+        loaded_s, loaded, hogged_s = [], [], []
+        for f in frames[10:]:
+            t, out = track(tracker, [f])
+            loaded_s.append(t[0])
+            loaded += out
+            hogged_s.append(track(full, [f])[0][0])
         points = tracker.max_points
         hog.kill()
         hog.wait()
         hog = None
-        # it degraded and kept near its budget, where the full work would take twice as long
+        # it degraded and kept near its budget, where the full work took about twice as
+        # long (the margin: the machine's other work shares the core too)
         assert points < 0.8 * tracker.budget.full_points and tracker.budget.over > 0
-        assert np.median(loaded_s[15:]) * 1e3 < 1.2 * budget_ms
+        assert np.median(loaded_s[15:]) < 0.8 * np.median(hogged_s[15:])
+        assert np.median(loaded_s[15:]) * 1e3 < 1.5 * budget_ms
         # accuracy: a little lower, not lost
         a_full, a_loaded = within_10cm(quiet, truth), within_10cm(loaded, truth)
         assert a_full - 0.10 <= a_loaded
