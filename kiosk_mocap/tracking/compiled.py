@@ -73,11 +73,12 @@ def _prefetch_row(typingctx, array, row):
 
 
 @_jit
-def forest_probabilities(flat, h, w, rows, cols, scale, table, float_table, pool, roots,
+def forest_probabilities(image, rows, cols, scale, table, float_table, pool, roots,
                          leaf_probs, background):
     """(N, classes) float32: the mean over the trees of the leaf distribution each pixel
     reaches. table: `Forest.walk_table`, float_table the same memory as float32; pool
-    (F, 4) float32 offsets; flat as `features.flat_image`; scale as `features.pixel_scale`.
+    (F, 4) float32 offsets; image (H, W) float32 as `features.person_depth`, read as
+    `background` off it; scale as `features.pixel_scale`.
 
     The walk goes one level of one tree at a time for all the pixels still in it, and asks
     for each pixel's next node as soon as it knows it: by the time the level comes back to
@@ -89,7 +90,7 @@ def forest_probabilities(flat, h, w, rows, cols, scale, table, float_table, pool
     node = np.empty(n, np.int64)
     alive = np.empty(n, np.int64)
     # a negative probe wraps to a huge unsigned one: one comparison per axis
-    uh, uw = np.uint64(h), np.uint64(w)
+    uh, uw = np.uint64(image.shape[0]), np.uint64(image.shape[1])
     for t in range(roots.shape[0]):
         for i in range(n):
             node[i] = roots[t]
@@ -108,11 +109,11 @@ def forest_probabilities(flat, h, w, rows, cols, scale, table, float_table, pool
                 # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`
                 pr = r + np.int64(np.rint(pool[f, 1] * s))
                 pc = c + np.int64(np.rint(pool[f, 0] * s))
-                u = flat[pr * w + pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
+                u = image[pr, pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
                     else background
                 pr = r + np.int64(np.rint(pool[f, 3] * s))
                 pc = c + np.int64(np.rint(pool[f, 2] * s))
-                v = flat[pr * w + pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
+                v = image[pr, pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
                     else background
                 child = table[nd, 2] if u - v <= float_table[nd, 0] else table[nd, 3]
                 _prefetch_row(table, child)
@@ -257,7 +258,7 @@ def warm_up() -> None:
     real frame does not pay it."""
     one = np.zeros(1, np.int64)
     table = np.array([[0, -1, 0, -1]], np.int32)            # one tree, one leaf
-    forest_probabilities(np.zeros(5, np.float32), 2, 2, one, one, np.ones(1, np.float32),
+    forest_probabilities(np.zeros((2, 2), np.float32), one, one, np.ones(1, np.float32),
                          table, table.view(np.float32), np.zeros((1, 4), np.float32),
                          np.zeros(1, np.int32),
                          np.ones((1, 2), np.float32), np.float32(10.0))

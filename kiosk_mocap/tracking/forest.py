@@ -112,11 +112,9 @@ class Forest:
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         cols = np.ascontiguousarray(cols, dtype=np.int64)
         depth_m = np.ascontiguousarray(depth_m, dtype=np.float32)
-        h, w = depth_m.shape
         table = self.walk_table
-        return forest_probabilities(flat_image(depth_m), h, w, rows, cols,
-                                    pixel_scale(depth_m, rows, cols, focal), table,
-                                    table.view(np.float32), self.pool, self.roots,
+        return forest_probabilities(depth_m, rows, cols, pixel_scale(depth_m, rows, cols, focal),
+                                    table, table.view(np.float32), self.pool, self.roots,
                                     self.leaf_probs, BACKGROUND_M)
 
     @cached_property
