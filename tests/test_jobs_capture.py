@@ -1,12 +1,13 @@
 """From the sensor to the shared folder: the capture service records a take, hands it to the
-queue through its hook, a worker converts it and publishes it, and the service's `takes` reply
-shows the job done. Real processes: `serve` on a prerendered scene, `ctl`, `worker`."""
+queue through its hook, a worker converts it and publishes it, the service's `takes` reply
+shows the job done, and `ctl delete` removes the take with its outputs. Real processes: `serve`
+on a prerendered scene, `ctl`, `worker`."""
 
 import json
 
 import pytest
 
-from capture_helpers import PrimedCtl, Service, scene, wait_for as wait_for_event
+from capture_helpers import PrimedCtl, Service, ctl, scene, wait_for as wait_for_event
 
 from jobs_support import Workers, environment, kiosk, wait_for
 
@@ -50,6 +51,25 @@ def test_a_recorded_take_is_queued_converted_and_published(tmp_path, monkeypatch
                        20, "the takes reply to show the job done")
         assert manifest.parent.parent.name == row["date"]
         assert kiosk(env, "verify-outputs", manifest.parent).returncode == 0
+
+        # Deleted with ctl: its published folder goes whole, its stored result with it, and a
+        # job still queued for it is cancelled.
+        workers.stop_all()
+        take_xml = spool / row["path"]
+        queued = kiosk(env, "enqueue", "report", take_xml, "--spool", spool).stdout.split()[-1]
+        results = spool / "outputs" / ".results"
+        assert list(results.glob("*/*"))
+        deleted = ctl(service.socket, "--json", "delete", take_id)
+        assert deleted.returncode == 0, deleted.stderr
+        reply = json.loads(deleted.stdout)
+        assert reply["cancelled"] == [queued]
+        assert f"{row['date']}/{take_id}" in reply["removed"]
+        assert not manifest.parent.exists() and not take_xml.exists()
+        assert not list(results.glob("*/*"))
+        assert not [p for p in (spool / "outputs").rglob("*") if take_id in p.name]
+        listed = json.loads(kiosk(env, "jobs", "--json", "--spool", spool).stdout)["jobs"]
+        assert {j["id"]: j["state"] for j in listed}[queued] == "cancelled"
+        assert f"take takes/{row['date']}/{take_id}.xml deleted: 1 jobs cancelled" in service.text()
     finally:
         workers.stop_all()
         assert service.stop() == 0, service.text()

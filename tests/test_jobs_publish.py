@@ -131,8 +131,33 @@ def test_old_versions_results_and_records_are_pruned_and_what_is_published_is_ke
     assert not old_result.exists()
     [kept] = (outputs / RESULTS).glob("*/*")
     assert kept.parent.name == second["fingerprints"][0]
-    assert main(["verify-outputs", str(outputs / DAY / "T0001")]) == 0
+    assert main(["verify-outputs", "--spool", str(spool)]) == 0      # the spool's outputs/
     assert {r["id"] for r in jobs.queue.records()} == {second["id"], waiting}
     # The worker does it on its own; the command on demand, and says what it did.
     assert main(["jobs", "prune", "--spool", str(spool)]) == 0
     assert "pruned 0 stored results (0.0 MB freed), 0 job records" in capsys.readouterr().out
+
+
+def test_a_take_deleted_while_its_job_publishes_leaves_no_outputs(spool, monkeypatch):
+    from kiosk_mocap.jobs import take_deleted
+    from kiosk_mocap.jobs.kinds import KINDS
+    take = write_take(spool, "T0001", 3.0)
+    jobs = open_jobs(spool)
+    job_id = submit(jobs, new_take_jobs(jobs, jobs.spool.ref(take))[0])
+    convert = KINDS["convert"]
+    deleted = {}
+
+    def build_then_delete(takes, take_id, settings, folder):
+        convert.build(takes, take_id, settings, folder)
+        # The take is deleted (as the capture service's delete does) once the job has read it,
+        # before the job stores and publishes its result.
+        take.unlink()
+        take.with_suffix(".json").unlink()
+        deleted.update(take_deleted(None, spool, take))
+
+    monkeypatch.setitem(KINDS, "convert", type(convert)(**{**convert.__dict__, "build": build_then_delete}))
+    record = run_job(jobs, job_id)
+    assert deleted == {"cancelled": [job_id], "removed": []}
+    assert record["state"] == "cancelled"
+    assert not (spool / "outputs" / DAY).exists()
+    assert not list((spool / "outputs" / RESULTS).glob("*/*"))

@@ -209,7 +209,16 @@ class CaptureService:
 
     def delete_take(self, take_id: str) -> dict:
         current = self.recording.files.id if self.recording is not None else None
-        return delete_take(self.spool, take_id, current)
+        deleted = delete_take(self.spool, take_id, current)
+        # Its published outputs go too, and its queued jobs are cancelled (docs/jobs.md).
+        try:
+            from ..jobs import take_deleted
+            deleted.update(take_deleted(self.config, self.spool.root, self.spool.root / deleted["path"]))
+        except ImportError:
+            pass
+        except Exception as exc:        # the take is gone all the same; say what was not
+            log.warning("take %s deleted, but not its outputs and jobs: %s", take_id, exc)
+        return deleted
 
     # -- the capture thread ---------------------------------------------------------------
     def _run(self) -> None:

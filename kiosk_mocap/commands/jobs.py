@@ -9,7 +9,7 @@ from dataclasses import asdict
 
 from ..errors import InputError
 from ..jobs.commandline import add_common, open_jobs
-from ..jobs.plan import live_state, submit
+from ..jobs.plan import cancel, live_state, submit
 from ..jobs.retention import prune
 from ..logsetup import redact
 from .arguments import finite_number
@@ -68,9 +68,7 @@ def run(args: argparse.Namespace) -> int:
             if record["state"] not in ("queued", "running"):
                 print(f"{job_id} is {record['state']}: nothing to cancel")
                 continue
-            jobs.queue.revoke(record)
-            record["state"] = "cancelled"
-            jobs.queue.save(record)
+            cancel(jobs, record)
             print(f"{job_id} cancelled")
     return 0
 

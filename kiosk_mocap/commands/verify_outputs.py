@@ -5,23 +5,33 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..config import load_config
 from ..errors import InputError
+from ..jobs.commandline import add_common
 from ..jobs.publish import MANIFEST, RESULTS, verify_folder
+from ..jobs.settings import locations
+from ..jobs.spool import Spool
 
 
 def add_parser(subparsers, name):
     p = subparsers.add_parser(
         name, help="check published output folders against their manifests",
-        description="DIR is one take's output folder (outputs/DATE/ID) or any folder above "
+        description="DIR (default: the spool's outputs/) is one take's output folder "
+                    "(outputs/DATE/ID) or any folder above "
                     "(outputs/, outputs/DATE): every folder with a manifest.json under it is "
                     "checked, file by file (present, size, SHA-256), and files the manifest "
                     "does not list are reported. Exit code 1 when anything is wrong.")
-    p.add_argument("dir", help="the folder to check")
+    p.add_argument("dir", nargs="?", help="the folder to check (default: the spool's outputs/)")
+    add_common(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    root = Path(args.dir)
+    if args.dir is None:
+        where = locations(load_config(args.config), args.spool)
+        root = Spool(where.spool, where.shared).outputs
+    else:
+        root = Path(args.dir)
     if not root.is_dir():
         raise InputError("no such folder", root)
     folders = [root] if (root / MANIFEST).exists() else sorted(

@@ -5,10 +5,11 @@ storage, results keyed by the take's fingerprint and the job's settings, atomic 
 reconciler make the results exactly-once on an at-least-once queue (see docs/jobs.md).
 
 For the capture service: `take_finished(config, spool, take_xml)` queues the configured kinds
-for a finished take; `jobs_for_takes(config, spool)` gives each take's job states.
+for a finished take; `jobs_for_takes(config, spool)` gives each take's job states;
+`take_deleted(config, spool, take_xml)` cancels a deleted take's jobs and removes its outputs.
 """
 
-from .plan import Jobs, jobs_for_takes, take_finished
+from .plan import Jobs, jobs_for_takes, take_deleted, take_finished
 from .queue import STALE_S, beat_is_stale
 
 
@@ -19,4 +20,4 @@ def worker_heartbeats(config, spool=None) -> list[dict]:
     return [{**w, "alive": not beat_is_stale(w)} for w in Jobs.open(config, spool).queue.workers()]
 
 
-__all__ = ["Jobs", "STALE_S", "jobs_for_takes", "take_finished", "worker_heartbeats"]
+__all__ = ["Jobs", "STALE_S", "jobs_for_takes", "take_deleted", "take_finished", "worker_heartbeats"]

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from .kinds import KINDS, joined_id, kind
-from .publish import published_keys
+from .publish import published_keys, withdraw
 from .queue import JobQueue, beat_is_stale
 from .settings import locations, read_config
 from .spool import Spool, TakeRef, fingerprint, still_recording
@@ -111,6 +111,36 @@ def take_finished(config, spool: Path, take_xml: Path) -> list[str]:
     jobs = Jobs.open(config, spool)
     take = jobs.spool.ref(take_xml)
     return [submit(jobs, record) for record in new_take_jobs(jobs, take)]
+
+
+def cancel(jobs: Jobs, record: dict, why: str | None = None) -> None:
+    """Cancel a queued or running job: its message revoked, and a running one stops before it
+    publishes (the runner looks at the ledger before it does)."""
+    jobs.queue.revoke(record)
+    record.update(state="cancelled", error=why)
+    jobs.queue.save(record)
+
+
+def take_deleted(config, spool: Path, take_xml: Path) -> dict:
+    """The capture service's delete hook, for a take whose XML and sidecar were just deleted:
+    its queued and running jobs (and those of jobs joining it with others) are cancelled, its
+    published folder is removed whole and its stored results with it. What was done:
+    {"cancelled": [job ids], "removed": [paths relative to outputs/]}."""
+    jobs = Jobs.open(config, spool)
+    take = jobs.spool.ref(take_xml)
+    cancelled, fingerprints = [], set()
+    for record in jobs.queue.records():
+        if take.rel not in record["takes"] and record["take"]["rel"] != take.rel:
+            continue
+        if record["take"]["rel"] == take.rel:
+            fingerprints.add(record["fingerprints"][0])
+        if record["state"] in ("queued", "running"):
+            cancel(jobs, record, "the take was deleted")
+            cancelled.append(record["id"])
+    removed = withdraw(jobs.spool.outputs, take, fingerprints)
+    log.info("take %s deleted: %d jobs cancelled, %s removed", take.rel, len(cancelled),
+             ", ".join(removed) or "no outputs")
+    return {"cancelled": cancelled, "removed": removed}
 
 
 def jobs_for_takes(config, spool: Path) -> dict[str, dict[str, str]]:

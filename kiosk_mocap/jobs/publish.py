@@ -273,6 +273,44 @@ def _disk_error(exc: OSError, where: Path) -> Exception:
     return exc
 
 
+def withdraw(outputs: Path, take: TakeRef, fingerprints: set[str]) -> list[str]:
+    """Remove the take's published folder whole (renamed out of sight in one step, then
+    deleted) and its stored results (under `fingerprints` and the one its manifest names);
+    what was removed, relative to `outputs`."""
+    target = outputs / take.date / take.id
+    removed = []
+    fingerprints = set(fingerprints) | {(read_manifest(target) or {}).get("take", {}).get("fingerprint")}
+    if target.is_dir():
+        hidden = target.parent / hidden_name(take.id, "old")
+        try:
+            os.rename(target, hidden)
+            fsync_path(target.parent)
+        except OSError as exc:
+            raise _disk_error(exc, target) from exc
+        shutil.rmtree(hidden, ignore_errors=True)
+        removed.append(target.relative_to(outputs).as_posix())
+        _remove_if_empty(target.parent)
+    for fingerprint in sorted(f for f in fingerprints if f):
+        folder = outputs / RESULTS / fingerprint
+        for result in sorted(folder.glob("[!.]*")):
+            try:
+                record = json.loads((result / RESULT_RECORD).read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue
+            if record.get("take") == take.rel:
+                shutil.rmtree(result, ignore_errors=True)
+                removed.append(result.relative_to(outputs).as_posix())
+        _remove_if_empty(folder)
+    return removed
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
+
+
 def verify_folder(folder: Path) -> list[str]:
     """What is wrong with a published folder against its manifest (empty when nothing is)."""
     manifest = read_manifest(folder)

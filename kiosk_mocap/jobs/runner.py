@@ -18,7 +18,7 @@ from ..errors import InputError, KioskError
 from .kinds import KINDS
 from .plan import Jobs, new_take_jobs, plan, submit
 from .durable import fsync_path
-from .publish import build_and_publish, hidden_name
+from .publish import build_and_publish, hidden_name, withdraw
 from .queue import BEAT_S, Worker
 from .spool import TakeRef, fingerprint
 
@@ -114,6 +114,11 @@ def _execute(jobs: Jobs, record: dict) -> str:
     if not build_and_publish(jobs.spool.outputs, out, fingerprint(paths[0], seen[0]), record["key"],
                              {**meta, "take": out.rel, "job": record["id"]}, build, current):
         return "superseded"
+    if not paths[0].exists():
+        # Deleted while this was published: whoever deleted it may have removed the outputs
+        # before this swap put them back, so they go again.
+        withdraw(jobs.spool.outputs, out, set(record["fingerprints"]))
+        return "cancelled"
     return "done"
 
 
