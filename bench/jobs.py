@@ -186,7 +186,7 @@ def main() -> int:
                                   ("queue, 2 workers", two, [job_time(r) for r in two_jobs])):
             print(f"{name:<18} {total:8.1f} {n / total:7.2f} {statistics.median(each):13.3f}")
         overhead = (one - direct_total) / n
-        inside = statistics.median(job_time(r) - r["build_s"] for r in one_jobs)
+        inside = statistics.median(job_time(r) - r["build_s"] for r in one_jobs if r.get("build_s") is not None)
         gap = statistics.median(_gaps(one_jobs))
         print()
         print(f"queue overhead per job, end to end (1 worker against direct): {overhead * 1000:.1f} ms, "

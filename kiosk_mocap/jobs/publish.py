@@ -240,7 +240,11 @@ def _swap_in(target: Path, staging: Path) -> None:
         # in; between the two renames the folder is briefly absent, never mixed.
         old = target.parent / hidden_name(target.name, "old")
         os.rename(target, old)
-        os.rename(staging, target)
+        try:
+            os.rename(staging, target)
+        except OSError:
+            os.rename(old, target)      # the old folder back, rather than none
+            raise
     # The swap on the disk before the old files go: a power cut must not undo the one and
     # keep the other.
     fsync_path(target.parent)
