@@ -45,7 +45,8 @@ def test_a_recorded_take_is_queued_converted_and_published(tmp_path, monkeypatch
                             60, "the take's outputs")
         files = [f["path"] for f in json.loads(manifest.read_text())["files"]]
         assert files == [f"{take_id}.humanik.bvh"]
-        assert f"take {take_id} queued" in service.text()
+        # The hook logs once it has queued the take, which a quick worker may beat.
+        wait_for(lambda: f"take {take_id} queued" in service.text(), 20, "the hook's log line")
         row = wait_for(lambda: next((t for t in service.client.takes() if t["id"] == take_id
                                      and t["jobs"].get("convert") == "done"), None),
                        20, "the takes reply to show the job done")
