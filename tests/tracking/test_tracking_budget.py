@@ -112,19 +112,11 @@ def test_under_a_cpu_hog_the_budget_keeps_up_and_recovers():
         os.sched_setaffinity(0, saved)
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rec") / "walk"
-    assert main(["render", str(WALK), "-o", str(out), "--frames", "30", "--distance", "2.0",
-                 "--seed", "4", "--body", "7"]) == 0
-    return out
-
-
 def test_track_with_a_budget_reports_what_it_gave_up(recording, tmp_path, capsys):
     out = tmp_path / "take.xml"
     assert main(["track", str(recording), "-o", str(out), "--budget-ms", "0.5"]) == 0
     said = capsys.readouterr().out
-    assert out.exists() and "budget 0.5 ms: 30 of 30 frames ran over it" in said
+    assert out.exists() and "budget 0.5 ms: 45 of 45 frames ran over it" in said
     assert "frames tracked with fewer pixels or seeds" in said
 
 

@@ -16,14 +16,6 @@ TRAIN = DATA / "cmu" / "cmu_01_02.bvh"
 WALK = DATA / "cmu" / "cmu_08_02.bvh"
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rec") / "walk"
-    assert main(["render", str(WALK), "-o", str(out), "--frames", "45", "--distance", "2.0",
-                 "--seed", "4", "--body", "7"]) == 0
-    return out
-
-
 def test_small_training_run_is_reproducible_and_loads_without_sklearn(tmp_path):
     pytest.importorskip("sklearn")
     a, b, c = tmp_path / "a.npz", tmp_path / "b.npz", tmp_path / "c.npz"
