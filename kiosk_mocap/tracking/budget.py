@@ -29,7 +29,6 @@ class FrameBudget:
         self.full_points = full_points
         self.full_seeds = full_seeds
         self.level = 1.0
-        self.average_s: float | None = None    # of the last few frames, for status
         self.over = 0                          # frames that ran over the budget
         self.reduced = 0                       # frames given less than the full work
         # a slow frame cuts the level by the share it ran over, at most this much at once
@@ -52,8 +51,6 @@ class FrameBudget:
 
     def after(self, seconds: float) -> None:
         """A frame took `seconds`: set the level for the next."""
-        self.average_s = seconds if self.average_s is None else \
-            0.8 * self.average_s + 0.2 * seconds
         if seconds > self.budget_s:
             self.over += 1
             cut = min(self.max_cut, 1.0 - self.budget_s / seconds)

@@ -65,7 +65,6 @@ class Forest:
         u_x, u_y, v_x, v_y; the threshold; and, as int32 bits, left, right and the feature
         (-1 at a leaf); the threshold as `walk_thresholds` gives it."""
         t = np.zeros((len(self.feature), 8), np.float32)
-        # features of leaves read row 0 of the pool; the walk never uses them
         t[:, :4] = self.pool[np.maximum(self.feature, 0)]
         t[:, 4] = walk_thresholds(self.threshold)
         bits = t.view(np.int32)
