@@ -113,7 +113,7 @@ def mean_shift(points: np.ndarray, weights: np.ndarray, bandwidth: np.ndarray,
         # contiguous arrays: one compiled specialisation serves every call
         modes, dens = mean_shift_rows(np.ascontiguousarray(points), np.ascontiguousarray(w),
                                       np.ascontiguousarray(bandwidth), k, iterations,
-                                      np.ascontiguousarray(share), SEED_CANDIDATES)
+                                      np.array(share), SEED_CANDIDATES)   # writable
     if every_seed:
         return modes, dens
     best = np.argmax(dens, axis=1)

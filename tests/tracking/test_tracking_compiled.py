@@ -8,6 +8,7 @@ import pytest
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.body.stage import StageOptions, build_sequence
 from kiosk_mocap.sensor.depth import DepthIntrinsics
+from kiosk_mocap.tracking import compiled
 from kiosk_mocap.tracking.features import person_depth
 from kiosk_mocap.tracking.model import TrackerModel
 from kiosk_mocap.tracking.proposals import mean_shift
@@ -113,3 +114,7 @@ def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     fast = _track(Tracker(seq.camera.intrinsics, model), frames)
     ref = _track(Tracker(seq.camera.intrinsics, model, reference=True), frames)
     assert _same_skeletons(fast, ref) > 0
+    # the frames ran the kernels `warm_up` compiled: none was compiled (or loaded) anew in
+    # a frame, which would stall it
+    for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support):
+        assert len(kernel.signatures) == 1, kernel.signatures
