@@ -8,8 +8,8 @@ the live TakeWriter, then, in the same run:
 
 - direct: the convert job's own build function (`read_take`, then `write_output` for every
   profile, each file written atomically and fsynced as `convert -o` writes it) for every take,
-  one after another in this process, into a plain folder: the work a convert job does and
-  nothing around it. It runs before and after the 1-worker run and the two are averaged, so a
+  one after another in a fresh process (as a worker's job runs), into a plain folder: the work
+  a convert job does and nothing around it. It runs before and after the 1-worker run and the two are averaged, so a
   machine that gets busier or quieter during the run does not count as queue overhead.
 - queue, 1 worker and 2 workers: `kiosk-mocap worker` processes on a fresh SQLite queue, already
   started; every take handed over with `take_finished` (as the capture service does), timed until
@@ -30,6 +30,7 @@ average before and after.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import statistics
@@ -76,9 +77,24 @@ def write_takes(spool: Path, count: int, seed: int = 0) -> list[Path]:
 
 
 def direct(paths: list[Path], profiles: list[str], out: Path) -> tuple[float, list[float]]:
-    """The convert job's build, called in a loop: the same functions and the same files."""
-    from kiosk_mocap.jobs.kinds import KINDS
+    """The convert job's build called in a loop, in a fresh process, as a worker's job runs
+    (in this process, which wrote the takes first, the same loop ran 15-20% slower than in a
+    worker in two runs: the baseline would have flattered the queue)."""
     out.mkdir()
+    done = subprocess.run([sys.executable, __file__, "--direct", str(out), *args_of(paths, profiles)],
+                          capture_output=True, text=True, cwd=ROOT)
+    if done.returncode:
+        raise SystemExit(f"the direct loop failed:\n{done.stderr}")
+    times = json.loads(done.stdout)
+    return times["total"], times["each"]
+
+
+def args_of(paths: list[Path], profiles: list[str]) -> list[str]:
+    return ["--profiles", *profiles, "--", *map(str, paths)]
+
+
+def direct_loop(out: Path, paths: list[Path], profiles: list[str]) -> dict:
+    from kiosk_mocap.jobs.kinds import KINDS
     settings = {"profiles": profiles, "units": "cm", "formats": ["bvh"]}
     each = []
     start = time.perf_counter()
@@ -86,7 +102,7 @@ def direct(paths: list[Path], profiles: list[str], out: Path) -> tuple[float, li
         t0 = time.perf_counter()
         KINDS["convert"].build([path], path.stem, settings, out)
         each.append(time.perf_counter() - t0)
-    return time.perf_counter() - start, each
+    return {"total": time.perf_counter() - start, "each": each}
 
 
 def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, profiles: list[str],
@@ -156,7 +172,12 @@ def main() -> int:
     parser.add_argument("--takes", type=int, default=100)
     parser.add_argument("--profiles", nargs="+", default=["humanik"])
     parser.add_argument("--workdir", type=Path)
+    parser.add_argument("--direct", type=Path, help=argparse.SUPPRESS)   # the direct loop's process
+    parser.add_argument("paths", nargs="*", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.direct:
+        print(json.dumps(direct_loop(args.direct, args.paths, args.profiles)))
+        return 0
     workdir = Path(tempfile.mkdtemp(prefix="bench-jobs-", dir=args.workdir))
     try:
         print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores")
