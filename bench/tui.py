@@ -211,7 +211,10 @@ def start_service(sensor: str, folder: Path) -> tuple[subprocess.Popen, Path]:
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         if service.poll() is not None:
-            raise SystemExit(f"the service ended: see {folder / 'service.log'}")
+            log.close()
+            tail = (folder / "service.log").read_text(errors="replace").splitlines()[-15:]
+            raise SystemExit("the service ended (exit %s); its log ends:\n%s"
+                             % (service.returncode, "\n".join(tail)))
         try:
             with CaptureClient(socket_path, timeout_s=2) as client:
                 if client.status()["state"] == "ready":      # the performer is tracked
