@@ -370,9 +370,9 @@ class MocapApp(App):
         except actions.CannotQueue as exc:
             self.call_from_thread(self.report, str(exc))
             return
-        said = ", ".join(job if state == "queued" else f"{job} ({state} already)"
+        said = "; ".join(f"{job} {'queued' if state == 'queued' else state + ' already'}"
                          for job, state in queued)
-        self.call_from_thread(self.notify, f"{kind}: queued {said}")
+        self.call_from_thread(self.notify, f"{kind}: {said}")
         self.call_from_thread(self.refresh_takes)
 
     @work(thread=True, exclusive=True, group="workers")

@@ -25,20 +25,20 @@ def joints_text(state: LiveState | None, glyphs: Glyphs = UNICODE) -> Text:
     marks = {TrackingState.TRACKED: glyphs.tracked, TrackingState.INFERRED: glyphs.inferred,
              TrackingState.NOT_TRACKED: glyphs.not_tracked}
     text = Text()
+    # The counts first: on a small terminal the panel is cut at the bottom.
+    counts = {} if state is None else state.counts
+    text.append(f"{glyphs.tracked} tracked {counts.get('tracked', 0)}  ", "green")
+    text.append(f"{glyphs.inferred} inferred {counts.get('inferred', 0)}\n", "yellow")
+    text.append(f"{glyphs.not_tracked} not tracked {counts.get('not_tracked', 0)}", "red")
     states = None if state is None else state.joint_states
     for name, joints in LIMBS:
-        text.append(f"{name}  ", "dim")
+        text.append(f"\n{name}  ", "dim")
         for joint in joints:
             if states is None:
                 text.append("· ", "dim")
             else:
                 s = TrackingState(int(states[JOINT_INDEX[joint]]))
                 text.append(marks[s] + " ", STATE_STYLE[s])
-        text.append("\n")
-    counts = {} if state is None else state.counts
-    text.append(f"{glyphs.tracked} tracked {counts.get('tracked', 0)}  ", "green")
-    text.append(f"{glyphs.inferred} inferred {counts.get('inferred', 0)}\n", "yellow")
-    text.append(f"{glyphs.not_tracked} not tracked {counts.get('not_tracked', 0)}", "red")
     return text
 
 
