@@ -9,9 +9,10 @@ on a playground, 10 s forward and back again, looped), made once here or given w
 subscribed (15 and 30 Hz, decoding every silhouette) while it records one take for
 `--seconds`. Printed: per-frame latency from the frame's arrival (its last USB packet) to the
 take write, median and p99 (the service's own measurement over the last 4096 frames), the
-service's CPU share of one core (from /proc), frames dropped, events the viewers got; and the
-tracker alone (the same model, one core) on the same frames, in this process, before the
-service starts. Targets (issue 23): median under 25 ms, p99 under 33 ms, 0 frames dropped,
+service's CPU share of one core (from /proc), also without the virtual Kinect's emulated
+device and bus (they run in the service's process, but on a real Kinect they are its
+hardware), frames dropped, events the viewers got; and the tracker alone (the same model,
+one core) on the same frames, in this process, before the service starts. Targets (issue 23): median under 25 ms, p99 under 33 ms, 0 frames dropped,
 under 60% of one core.
 
 --soak MINUTES: a kiosk visit scene instead (a person walks in, stands, walks out, again and
@@ -58,6 +59,7 @@ from kiosk_mocap.tracking.model import TrackerModel  # noqa: E402
 from kiosk_mocap.tracking.tracker import Tracker  # noqa: E402
 
 TICK = os.sysconf("SC_CLK_TCK")
+BUS_THREAD = "virtual-kinect-iso"      # kiosk_mocap/sensor/virtual/bus.py
 
 
 def cpu_seconds(pid: int) -> float:
@@ -201,7 +203,15 @@ def steady(args, scene: Path, work: Path) -> None:
     print(f"  tracker alone: median {alone_med:.1f} ms, p99 {alone_p99:.1f} ms; the service's "
           f"median is {timing['latency_ms_median'] / alone_med:.2f}x it (its own tracker step "
           f"{timing['track_ms_median']:.1f} ms)")
-    print(f"  CPU: {100 * cpu / wall:.0f}% of one core   target < 60%")
+    # The virtual Kinect's bus thread is the emulated device and host controller (a real
+    # Kinect's hardware) plus our packet reassembly (the driver, which stays on a real one).
+    def bus_s(status):
+        return status["cpu_s"]["threads"].get(BUS_THREAD, 0.0)
+    reassembly = after["cpu_s"]["usb_reassembly"] - before["cpu_s"]["usb_reassembly"]
+    emulated = bus_s(after) - bus_s(before) - reassembly
+    print(f"  CPU: {100 * cpu / wall:.0f}% of one core, of which the virtual Kinect's emulated "
+          f"device {100 * emulated / wall:.0f}%: {100 * (cpu - emulated) / wall:.0f}% without "
+          f"it (packet reassembly {100 * reassembly / wall:.1f}% kept)   target < 60%")
     print(f"  frames dropped: {dropped} of {take['frames'] + dropped}; fps {after['fps']:.1f}"
           f"   target 0")
     print(f"  viewers: {viewers[0].events} events at 15 Hz, {viewers[1].events} at 30 Hz "

@@ -37,6 +37,7 @@ from ..sensor.transport import DeviceGone, UsbError
 from . import protocol as P
 from .auto import AreaLimits, AutoTrigger
 from .catalogue import delete_take, list_takes
+from .cputime import thread_cpu_s
 from .events import describe_person, state_event, take_event
 from .notify import Watchdog, sd_notify
 from .recording import DiskFull, Recording
@@ -178,6 +179,7 @@ class CaptureService:
 
     def status(self) -> dict:
         event = self._latest or {}
+        stream = self._stream           # the capture thread may let go of it meanwhile
         lat = np.array(self.latencies) * 1000 if self.latencies else np.zeros(1)
         trk = np.array(self.track_times) * 1000 if self.track_times else np.zeros(1)
         return {
@@ -198,6 +200,9 @@ class CaptureService:
                        "latency_ms_median": round(float(np.median(lat)), 2),
                        "latency_ms_p99": round(float(np.percentile(lat, 99)), 2),
                        "track_ms_median": round(float(np.median(trk)), 2)},
+            "cpu_s": {"threads": {name: round(s, 2) for name, s in thread_cpu_s().items()},
+                      "usb_reassembly": round(stream.snapshot().reassembly_cpu_s, 2)
+                      if stream is not None else 0.0},
         }
 
     def latest_event(self) -> dict | None:

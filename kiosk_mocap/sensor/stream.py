@@ -39,6 +39,7 @@ class StreamCounters:
     lost_packets: int = 0        # missing, counted from sequence gaps
     bad_packets: int = 0         # error status, bad magic or flag, oversize
     resyncs: int = 0
+    reassembly_cpu_s: float = 0.0  # the USB thread's CPU spent here, on the host's side
 
     def copy(self) -> "StreamCounters":
         return StreamCounters(**vars(self))
@@ -236,8 +237,10 @@ class DepthStream:
     # -- USB thread side -------------------------------------------------------------------
     def on_packets(self, packets: Sequence[IsoPacket]) -> None:
         out: list[AssembledFrame] = []
+        started = time.thread_time()
         with self._lock:
             self.reassembler.feed(packets, out)
+            self.counters.reassembly_cpu_s += time.thread_time() - started
         now = time.monotonic()
         for frame in out:
             frame.arrived_s = now
