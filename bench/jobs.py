@@ -184,6 +184,9 @@ def main() -> int:
         spool = workdir / "spool"
         t0 = time.perf_counter()
         paths = write_takes(spool, args.takes)
+        # The takes on the disk before anything is timed: else the first phase's fsyncs may
+        # wait for the writeback of the XML just written.
+        os.sync()
         size = sum(p.stat().st_size for p in paths)
         print(f"wrote {len(paths)} takes of 20-60 s ({size / 1e6:.0f} MB of XML) in "
               f"{time.perf_counter() - t0:.0f} s; profiles {', '.join(args.profiles)}")
