@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kiosk_mocap.capture import protocol as P
-from kiosk_mocap.capture.auto import AreaLimits, AutoTrigger
+from kiosk_mocap.capture.auto import TORSO, AreaLimits, AutoTrigger
 from kiosk_mocap.capture.live import (decode_silhouette, downsample_mask, encode_silhouette,
                                       project_joints, run_lengths)
 from kiosk_mocap.capture.spool import Spool
@@ -132,6 +132,23 @@ def test_auto_mode_waits_for_a_still_person_in_the_area_and_sees_them_leave():
                         np.zeros(JOINT_COUNT, np.uint8))
         assert trigger.left(t) == (k > 15)      # 0.5 s after the first frame without them
         t += 1 / 30
+
+
+def test_auto_mode_takes_a_person_in_full_view_whatever_the_tracker_is_sure_of():
+    # standing still, every joint seen, but only 6-10 of them Tracked (the rest Inferred),
+    # changing from frame to frame: still after the hold; with the legs cut off (NotTracked),
+    # never
+    rng = np.random.default_rng(1)
+    for unseen, expected in ((0, True), (6, False)):
+        trigger = AutoTrigger(AreaLimits(1.2, 3.5), hold_s=1.0)
+        for k in range(40):
+            positions, states = _standing(0.1, 2.5)
+            limbs = np.flatnonzero(~np.isin(np.arange(JOINT_COUNT), TORSO))
+            states[rng.choice(limbs, size=int(rng.integers(10, 15)), replace=False)] = \
+                TrackingState.INFERRED
+            states[limbs[-unseen:] if unseen else []] = TrackingState.NOT_TRACKED
+            trigger.observe(k / 30, 1, positions, states)
+        assert trigger.holding_still(39 / 30) is expected, unseen
 
 
 def test_auto_mode_ignores_people_too_near_too_far_or_at_the_side():

@@ -4,7 +4,11 @@ they have left it. Pure: fed one observation a frame, it keeps only the last mom
 The person's place is the centre of their Tracked torso joints (HipCenter, Spine,
 ShoulderCenter); they are in the area when that lies between the configured distances and
 inside the view's middle (not half out of the side of the picture). Holding still means that
-place stayed within `STILL_M` for `hold_s` seconds with the same person tracked.
+place stayed within `STILL_M` for `hold_s` seconds with the same person tracked and in full
+view: at most `MAX_UNSEEN` joints NotTracked. Whether a seen joint is reported Tracked or
+Inferred is the tracker's confidence, which moves from frame to frame for a person standing
+still; counting Tracked joints here made a person whose count hovered around the threshold
+wait in front of the kiosk for ever.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from ..skeleton import JOINT_INDEX, TrackingState
 TORSO = np.array([JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter")])
 STILL_M = 0.12           # how far the torso may wander while "holding still"
 LEAVE_S = 0.5            # out of the area (or nobody tracked) this long: the person has left
-MIN_TRACKED = 10         # joints Tracked for a frame to count as the person being seen well
+MAX_UNSEEN = 4           # joints NotTracked (cut off, hidden) in a frame of a person in full view
 
 
 @dataclass(frozen=True)
@@ -71,8 +75,8 @@ class AutoTrigger:
         present = person != 0 and (centre is None or in_area(centre, self.limits))
         self._away_since = None if present else (self._away_since if self._away_since
                                                  is not None else t)
-        well_seen = int((states == TrackingState.TRACKED).sum()) >= MIN_TRACKED
-        if present and centre is not None and well_seen:
+        in_full_view = int((states == TrackingState.NOT_TRACKED).sum()) <= MAX_UNSEEN
+        if present and centre is not None and in_full_view:
             self._recent.append((t, centre))
             while self._recent and self._recent[0][0] < t - self.hold_s - 0.5:
                 self._recent.popleft()
