@@ -4,6 +4,7 @@ shows the job done, and `ctl delete` removes the take with its outputs. Real pro
 on a prerendered scene, `ctl`, `worker`."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -52,6 +53,12 @@ def test_a_recorded_take_is_queued_converted_and_published(tmp_path, monkeypatch
                        20, "the takes reply to show the job done")
         assert manifest.parent.parent.name == row["date"]
         assert kiosk(env, "verify-outputs", manifest.parent).returncode == 0
+        # Every `takes` reads the queue; a kiosk answers it for months: no connection is kept.
+        descriptors = Path(f"/proc/{service.proc.pid}/fd")
+        before = len(list(descriptors.iterdir()))
+        for _ in range(20):
+            service.client.takes()
+        assert len(list(descriptors.iterdir())) <= before
 
         # Deleted with ctl: its published folder goes whole, its stored result with it, and a
         # job still queued for it is cancelled.

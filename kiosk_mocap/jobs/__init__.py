@@ -17,7 +17,8 @@ def worker_heartbeats(config, spool=None) -> list[dict]:
     """The workers' last heartbeats, newest first, for `doctor`: name, host, pid, concurrency,
     spool, `at` (Unix time of the beat, written every 10 s) and `alive` (False when its process
     is gone on this machine, or its beat is older than STALE_S seconds)."""
-    return [{**w, "alive": not beat_is_stale(w)} for w in Jobs.open(config, spool).queue.workers()]
+    with Jobs.open(config, spool) as jobs:
+        return [{**w, "alive": not beat_is_stale(w)} for w in jobs.queue.workers()]
 
 
 __all__ = ["Jobs", "STALE_S", "jobs_for_takes", "take_deleted", "take_finished", "worker_heartbeats"]

@@ -41,6 +41,12 @@ class Jobs:
         return cls(config, Spool(where.spool, where.shared),
                    JobQueue(config.queue.url, where.state, flush_commits))
 
+    def __enter__(self) -> Jobs:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.queue.close()
+
 
 def plan(jobs: Jobs, kind_name: str, takes: list[TakeRef], options: dict | None = None) -> dict:
     """The ledger record of a job (not yet saved or sent)."""
@@ -108,9 +114,9 @@ def new_take_jobs(jobs: Jobs, take: TakeRef, kinds=None) -> list[dict]:
 
 def take_finished(config, spool: Path, take_xml: Path) -> list[str]:
     """The capture service's hook: queue the configured kinds for a finished take; job ids."""
-    jobs = Jobs.open(config, spool)
-    take = jobs.spool.ref(take_xml)
-    return [submit(jobs, record) for record in new_take_jobs(jobs, take)]
+    with Jobs.open(config, spool) as jobs:
+        take = jobs.spool.ref(take_xml)
+        return [submit(jobs, record) for record in new_take_jobs(jobs, take)]
 
 
 def cancel(jobs: Jobs, record: dict, why: str | None = None) -> None:
@@ -126,28 +132,29 @@ def take_deleted(config, spool: Path, take_xml: Path) -> dict:
     its queued and running jobs (and those of jobs joining it with others) are cancelled, its
     published folder is removed whole and its stored results with it. What was done:
     {"cancelled": [job ids], "removed": [paths relative to outputs/]}."""
-    jobs = Jobs.open(config, spool)
-    take = jobs.spool.ref(take_xml)
-    cancelled, fingerprints = [], set()
-    for record in jobs.queue.records():
-        if take.rel not in record["takes"] and record["take"]["rel"] != take.rel:
-            continue
-        if record["take"]["rel"] == take.rel:
-            fingerprints.add(record["fingerprints"][0])
-        if record["state"] in ("queued", "running"):
-            cancel(jobs, record, "the take was deleted")
-            cancelled.append(record["id"])
-    removed = withdraw(jobs.spool.outputs, take, fingerprints)
-    log.info("take %s deleted: %d jobs cancelled, %s removed", take.rel, len(cancelled),
-             ", ".join(removed) or "no outputs")
-    return {"cancelled": cancelled, "removed": removed}
+    with Jobs.open(config, spool) as jobs:
+        take = jobs.spool.ref(take_xml)
+        cancelled, fingerprints = [], set()
+        for record in jobs.queue.records():
+            if take.rel not in record["takes"] and record["take"]["rel"] != take.rel:
+                continue
+            if record["take"]["rel"] == take.rel:
+                fingerprints.add(record["fingerprints"][0])
+            if record["state"] in ("queued", "running"):
+                cancel(jobs, record, "the take was deleted")
+                cancelled.append(record["id"])
+        removed = withdraw(jobs.spool.outputs, take, fingerprints)
+        log.info("take %s deleted: %d jobs cancelled, %s removed", take.rel, len(cancelled),
+                 ", ".join(removed) or "no outputs")
+        return {"cancelled": cancelled, "removed": removed}
 
 
 def jobs_for_takes(config, spool: Path) -> dict[str, dict[str, str]]:
     """{take id: {kind: state}} from the ledger, the newest job of each kind."""
-    jobs = Jobs.open(config, spool)
+    with Jobs.open(config, spool) as jobs:
+        records = list(jobs.queue.records())
     found: dict[str, dict[str, tuple[float, str]]] = {}
-    for record in jobs.queue.records():
+    for record in records:
         if record["state"] == "superseded":
             continue
         for rel in record["takes"]:

@@ -140,6 +140,11 @@ class JobQueue:
     def storage(self):
         return self.huey.storage
 
+    def close(self) -> None:
+        # huey holds one SQLite connection a storage until it is garbage; the capture service
+        # and the app open the queue for every take and every list, so let go of it now
+        self.huey.storage.close()
+
     def _guard(self, action):
         try:
             return action()

@@ -62,11 +62,11 @@ def queue_jobs(config, spool: Path | None, kind: str, rows: list) -> list[tuple[
         raise CannotQueue(f"{kind}: the spool folder is unknown (give --spool DIR)")
     try:
         paths = [take_path(spool, row) for row in rows]
-        jobs = Jobs.open(config, spool)
-        refs = [jobs.spool.ref(path) for path in paths]
-        groups = [[ref] for ref in refs] if kind == "convert" else [refs]
-        queued = [submit(jobs, plan(jobs, kind, group)) for group in groups]
-        return [(job, (jobs.queue.get(job) or {}).get("state", "queued")) for job in queued]
+        with Jobs.open(config, spool) as jobs:
+            refs = [jobs.spool.ref(path) for path in paths]
+            groups = [[ref] for ref in refs] if kind == "convert" else [refs]
+            queued = [submit(jobs, plan(jobs, kind, group)) for group in groups]
+            return [(job, (jobs.queue.get(job) or {}).get("state", "queued")) for job in queued]
     except CannotPlay as exc:
         raise CannotQueue(str(exc).replace("play:", f"{kind}:", 1)) from None
     except KioskError as exc:
