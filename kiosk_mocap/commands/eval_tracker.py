@@ -1,8 +1,11 @@
 """kiosk-mocap eval-tracker: measure the skeleton tracker on rendered motions.
 
 Each motion is rendered with the synthetic performer at every combination of --distances,
---yaws and --bodies (Kinect noise on unless --noise none), the empty room first so the
-segmentation learns its background; the tracker runs on every frame and is scored against
+--yaws and --bodies (Kinect noise on unless --noise none), with the empty room for half a
+second first (the performer walks into a room the segmentation has seen empty), with the
+performer in view from the first frame (a service that restarts or boots with someone at the
+kiosk), or both (--lead-in, both by default, each measured apart); the tracker runs on every
+frame and is scored against
 the true joints on the frames where the performer's HipCenter is within --score-range metres
 of the sensor. Printed per joint: the share of frames within 10 cm of the truth (raw fit and
 smoothed), the mean error, how often the joint was Tracked and how often a Tracked joint was
@@ -72,6 +75,9 @@ def add_parser(subparsers, name):
     p.add_argument("--smoothing", default="default", metavar="PRESET|none")
     p.add_argument("--width", type=int, choices=(320, 640), default=320,
                    help="render at 320x240 (default) or 640x480 (tracked at 320x240 either way)")
+    p.add_argument("--lead-in", choices=("empty", "none", "both"), default="both",
+                   help="empty: the empty room for half a second first; none: the performer "
+                        "in view from the first frame; both (default): each, measured apart")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     return p
 
@@ -89,38 +95,55 @@ def run(args: argparse.Namespace) -> int:
     smoothing_parameters(args.smoothing)
     model = TrackerModel.load(args.model)
     motions = [(m, Motion.load(m)) for m in args.motions]
-    total = Tally()
     cases = cases_grid(args.distances, args.yaws, args.bodies, args.noise == "kinect",
                        sensor_height=args.sensor_height, tilt_deg=args.tilt)
-    per_case = []
-    for path, motion in motions:
-        for case in cases:
-            t = evaluate_case(motion, case, model, width=args.width, frames=args.frames,
-                              smoothing=args.smoothing, score_range=tuple(args.score_range))
-            total.merge(t)
-            r = t.report()
-            per_case.append({"motion": str(path), "distance": case.distance,
-                             "yaw_deg": case.yaw_deg, "body": case.body,
-                             "scored_frames": r["frames"],
-                             "all_within_10cm": r["all_within_10cm"],
-                             "tracked_precision": r["tracked_precision"]})
-    report = total.report()
-    report["cases"] = per_case
+    lead_ins = ["empty", "none"] if args.lead_in == "both" else [args.lead_in]
+    reports = {}
+    for lead_in in lead_ins:
+        total = Tally()
+        per_case = []
+        for path, motion in motions:
+            for case in cases:
+                t = evaluate_case(motion, case, model, width=args.width, frames=args.frames,
+                                  lead_in=LEAD_IN_FRAMES[lead_in], smoothing=args.smoothing,
+                                  score_range=tuple(args.score_range))
+                total.merge(t)
+                r = t.report()
+                per_case.append({"motion": str(path), "distance": case.distance,
+                                 "yaw_deg": case.yaw_deg, "body": case.body,
+                                 "scored_frames": r["frames"],
+                                 "all_within_10cm": r["all_within_10cm"],
+                                 "tracked_precision": r["tracked_precision"]})
+        reports[lead_in] = total.report() | {"cases": per_case}
+    if reports[lead_ins[0]]["frames"] == 0:
+        raise InputError("no frame had the performer within the score range",
+                         hint="widen --score-range or change --distances")
+    # the figures at the top are the first lead-in's; every lead-in's under by_lead_in
+    report = dict(reports[lead_ins[0]])
+    report["by_lead_in"] = reports
     report["settings"] = {"distances": args.distances, "yaws": args.yaws,
                           "bodies": args.bodies, "noise": args.noise,
                           "sensor_height": args.sensor_height, "tilt_deg": args.tilt,
                           "score_range": args.score_range, "width": args.width,
-                          "smoothing": args.smoothing,
+                          "smoothing": args.smoothing, "lead_in": args.lead_in,
                           "model": args.model or "shipped"}
-    if report["frames"] == 0:
-        raise InputError("no frame had the performer within the score range",
-                         hint="widen --score-range or change --distances")
     if args.json:
         json.dump(report, sys.stdout, indent=1)
         print()
         return 0
-    _print(report)
+    for lead_in, r in reports.items():
+        print(LEAD_IN_TITLES[lead_in])
+        _print(r)
+    if len(reports) == 2:
+        walk_in, in_view = (reports[k]["all_within_10cm"] for k in ("empty", "none"))
+        print(f"all joints within 10 cm: walked into an empty room {_pct(walk_in)}, in view "
+              f"from the first frame {_pct(in_view)}")
     return 0
+
+
+LEAD_IN_FRAMES = {"empty": 15, "none": 0}
+LEAD_IN_TITLES = {"empty": "== the empty room for half a second first ==",
+                  "none": "== the performer in view from the first frame =="}
 
 
 def _pct(x):
@@ -137,6 +160,9 @@ def _print(r: dict) -> None:
     print(f"all joints within 10 cm: {_pct(r['all_within_10cm'])} (smoothed "
           f"{_pct(r['all_within_10cm_smoothed'])}); Tracked within 10 cm: "
           f"{_pct(r['tracked_precision'])}; scored frames {r['frames']}")
+    print(f"of the joints within 10 cm, reported Tracked: {_pct(r['tracked_share_of_within'])}")
+    print("torso within 10 cm by distance: " + ", ".join(
+        f"{span} m {_pct(share).strip()}" for span, share in r["torso_within_10cm_by_distance"].items()))
     cut, whole = r["cut_at_top"], r["not_cut_at_top"]
     if cut["frames"]:
         print(f"the top of the view cut the performer off in {cut['frames']} of {r['frames']} "

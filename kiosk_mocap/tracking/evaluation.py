@@ -10,7 +10,9 @@ range. A joint that is NotTracked counts as not within 10 cm.
 
 Figures per joint: share of scored frames within 10 cm (`within`), mean error over the frames
 with an estimate (`mean_error_m`), and of the frames it was reported Tracked the share
-within 10 cm (`tracked_precision`); the time per frame of the whole tracker and of the
+within 10 cm (`tracked_precision`), and of the joints within 10 cm the share reported Tracked;
+the torso's (HipCenter, Spine, ShoulderCenter) share within 10 cm per 0.2 m of the
+performer's distance; the time per frame of the whole tracker and of the
 segmentation alone, measured in the same process. The same shares within 10 cm come out
 apart for the frames where the top of the image cuts the performer off (`cut_at_top`: their
 pixels reach its first row; a tall person near a level sensor loses their head) and the
@@ -35,6 +37,9 @@ from .segmentation import Segmenter
 from .tracker import Tracker
 
 HIT_M = 0.10
+TORSO_JOINTS = np.array([JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter")])
+DISTANCE_STEP_M = 0.2
+DISTANCE_BINS = np.round(np.arange(0.4, 4.6, DISTANCE_STEP_M), 1)
 
 
 @dataclass
@@ -63,11 +68,17 @@ class Tally:
     cut_frames: int = 0
     cut_scored: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
     cut_within: np.ndarray = field(default_factory=lambda: np.zeros(JOINT_COUNT, np.int64))
+    # per 0.2 m of the performer's distance (HipCenter's depth; bin k from DISTANCE_BINS[k]):
+    # scored torso joints and those within 10 cm
+    torso_scored: np.ndarray = field(default_factory=lambda: np.zeros(len(DISTANCE_BINS), np.int64))
+    torso_within: np.ndarray = field(default_factory=lambda: np.zeros(len(DISTANCE_BINS), np.int64))
     track_s: list = field(default_factory=list)
     segment_s: list = field(default_factory=list)
 
     def add(self, truth, positions, smoothed, states, in_view, cut_at_top=False) -> None:
         err = np.linalg.norm(positions - truth, axis=1)
+        k = int(np.clip(np.searchsorted(DISTANCE_BINS, truth[JOINT_INDEX["HipCenter"], 2],
+                                        side="right") - 1, 0, len(DISTANCE_BINS) - 1))
         err_s = np.linalg.norm(smoothed - truth, axis=1)
         has = states != TrackingState.NOT_TRACKED
         hit = has & (err <= HIT_M)
@@ -81,6 +92,9 @@ class Tally:
         tr = in_view & (states == TrackingState.TRACKED)
         self.tracked += tr
         self.tracked_within += tr & hit
+        torso = in_view[TORSO_JOINTS]
+        self.torso_scored[k] += torso.sum()
+        self.torso_within[k] += (torso & hit[TORSO_JOINTS]).sum()
         if cut_at_top:
             self.cut_frames += 1
             self.cut_scored += in_view
@@ -88,7 +102,8 @@ class Tally:
 
     def merge(self, other: "Tally") -> None:
         for name in ("scored", "within", "within_smoothed", "estimated", "error_sum",
-                     "tracked", "tracked_within", "cut_frames", "cut_scored", "cut_within"):
+                     "tracked", "tracked_within", "cut_frames", "cut_scored", "cut_within",
+                     "torso_scored", "torso_within"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.frames += other.frames
         self.track_s += other.track_s
@@ -115,6 +130,12 @@ class Tally:
             "tracked_precision": _f(self.tracked_within.sum() / self.tracked.sum())
             if self.tracked.sum() else None,
             "tracked_share": _f(self.tracked.sum() / tot) if tot else None,
+            # of the joints within 10 cm, the share reported Tracked
+            "tracked_share_of_within": _f(self.tracked_within.sum() / self.within.sum())
+            if self.within.sum() else None,
+            "torso_within_10cm_by_distance": {
+                f"{lo:.1f}-{lo + DISTANCE_STEP_M:.1f}": _f(w / n)
+                for lo, w, n in zip(DISTANCE_BINS, self.torso_within, self.torso_scored) if n},
             "mean_error_m": _f(self.error_sum.sum() / self.estimated.sum())
             if self.estimated.sum() else None,
             "median_track_ms": _f(1000 * np.median(self.track_s)) if self.track_s else None,

@@ -196,3 +196,60 @@ def test_wrong_frame_size_is_refused():
     seg = Segmenter(camera_for(320).intrinsics)
     with pytest.raises(ValueError):
         seg.update(np.zeros((480, 640), np.uint16))
+
+
+# UTD-MHAD sequences (real Kinect v1 depth, the background removed by the dataset's authors:
+# every reading is the person), two of each of the four subjects
+REAL_IN_VIEW = ("a1_s1_t1", "a9_s1_t2", "a16_s2_t1", "a24_s2_t2", "a5_s3_t1", "a13_s3_t2",
+                "a21_s4_t1", "a27_s4_t2")
+
+
+def test_a_real_person_in_view_from_the_first_frame_with_the_background_removed():
+    """Real depth where only the person has readings (no floor, no room), the person there
+    from the first frame: they are found, whole, from the first frames on (once something
+    of them moved off where it was: an empty box of no reading is never a person) and kept.
+    Before: the background learned them, and a quarter of the frames had anyone."""
+    from realdata import full_set
+    from kiosk_mocap.sensor.depth import DepthIntrinsics
+    folder = full_set("utdmhad")
+    found, frames, first_found = 0, 0, []
+    for name in REAL_IN_VIEW:
+        with np.load(folder / f"{name}.npz") as data:
+            depth = data["depth_mm"]
+            intrinsics = DepthIntrinsics(fx=float(data["fx"]), fy=float(data["fy"]),
+                                         cx=float(data["cx"]), cy=float(data["cy"]),
+                                         width=320, height=240)
+        seg = Segmenter(intrinsics)
+        first = None
+        for k, frame in enumerate(depth):
+            s = seg.update(frame)
+            person = frame > 0
+            whole = s.tracked and (s.mask() & person).sum() >= 0.95 * person.sum()
+            assert not (s.players > 0)[~person].any()
+            if whole and first is None:
+                first = k
+            if first is not None:
+                frames += 1
+                found += bool(whole)
+        assert seg.floor is None                     # legs and feet are not a floor
+        first_found.append(first)
+    assert all(f is not None and f <= 15 for f in first_found), first_found
+    assert found == frames, f"whole in {found} of {frames} frames once found"
+
+
+def test_someone_in_view_from_the_first_frame_in_a_room_is_found_at_once_and_a_box_never():
+    """A walker in the room from the first frame (no empty room first) and a box beside the
+    path: the walker is found within a fifth of a second (once what they uncover shows they
+    are not furniture), whole (IoU >= 0.95) three frames later and from then on; the box,
+    which stands out like them but never moves, is never anyone's."""
+    walk = _motion("cmu_08_02")
+    shape = BodyShape.random(6)
+    room = Room(wall=4.6, boxes=(Box(-1.2, 2.2, 0.6, 0.5, 0.9, 10),))
+    placement = _standing_at(walk, shape, Placement(distance=2.7, x=0.1), 40)
+    seq = _sequence([walk], [placement], [shape], room, frames=40)
+    assert (seq.frame(0).person == 1).sum() > 1000
+    ious, _ = _evaluate(seq, 40, first=0)
+    assert ious and ious[0][0] <= 6, ious[:1]
+    whole = [(k, iou) for k, iou in ious if k >= ious[0][0] + 3]
+    worst = min(whole, key=lambda x: x[1])
+    assert len(whole) >= 30 and worst[1] >= 0.95, f"IoU {worst[1]:.3f} at frame {worst[0]}"

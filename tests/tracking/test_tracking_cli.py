@@ -182,6 +182,15 @@ def test_eval_tracker_json(capsys):
     assert r["median_track_ms"] > 0 and r["median_segment_ms"] > 0
     assert r["joints"]["Head"]["within_10cm"] is not None
     assert r["cut_at_top"]["frames"] + r["not_cut_at_top"]["frames"] == r["frames"]
+    # both lead-ins by default: the empty room first (the figures on top) and the performer
+    # in view from the first frame, each measured apart
+    assert r["settings"]["lead_in"] == "both"
+    walk_in, in_view = r["by_lead_in"]["empty"], r["by_lead_in"]["none"]
+    assert walk_in["all_within_10cm"] == r["all_within_10cm"]
+    assert in_view["frames"] == walk_in["frames"] and in_view["all_within_10cm"] > 0.5
+    assert 0.0 < r["tracked_share_of_within"] <= 1.0
+    assert set(r["torso_within_10cm_by_distance"]) and all(
+        0.0 <= v <= 1.0 for v in r["torso_within_10cm_by_distance"].values())
 
 
 def test_eval_tracker_sensor_set_up(capsys):
@@ -250,7 +259,8 @@ def test_eval_tracker_runs_every_option_its_help_offers(capsys):
     from kiosk_mocap.commands import eval_tracker
     options = {"--distances": "2.2", "--yaws": "10", "--bodies": "average", "--sensor-height": "0.9",
                "--tilt": "2", "--noise": "none", "--score-range": "0.5,6", "--frames": "3",
-               "--model": str(SHIPPED), "--smoothing": "none", "--width": "640"}
+               "--model": str(SHIPPED), "--smoothing": "none", "--width": "640",
+               "--lead-in": "none"}
     parser = eval_tracker.add_parser(__import__("argparse").ArgumentParser().add_subparsers(),
                                      "eval-tracker")
     offered = {s for a in parser._actions for s in a.option_strings if s.startswith("--")}
@@ -261,6 +271,7 @@ def test_eval_tracker_runs_every_option_its_help_offers(capsys):
     assert r["settings"]["width"] == 640 and r["settings"]["noise"] == "none"
     assert r["settings"]["bodies"] == ["average"] and r["settings"]["smoothing"] == "none"
     assert r["frames"] > 0 and r["median_segment_ms"] > 0
+    assert list(r["by_lead_in"]) == ["none"]
     assert main(args) == 0                       # and the printed table
     out = capsys.readouterr().out
     assert "HipCenter" in out and "Traceback" not in out

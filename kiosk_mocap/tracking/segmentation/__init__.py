@@ -6,6 +6,9 @@ resolution with its intrinsics) and returns a `Segmentation`: a player image (0 
 
 Per frame, one module a step:
 
+0. `first_sight` (the first frame only): regions that stand out like a person are held out
+   of the background until they move, so that no empty room is needed; where the
+   background was already removed, at once;
 1. `background`: the static scene's depth per pixel; readings that differ are candidates;
 2. `floor`: a plane fitted to the background; candidates on it are dropped;
 3. `regions`: candidates split where neighbouring depths jump, labelled, cut pixels joined

@@ -1,8 +1,9 @@
 """The background model: per pixel the depth of the static scene (float32 mm, 0 = unknown)
 and the band around it within which a reading is the scene.
 
-It is learned from the first `learn_frames` frames as the farthest reading seen (a person who
-moves uncovers what is behind them) and afterwards follows the scene slowly: pixels that belong
+It is learned from the first `learn_frames` frames as the farthest reading of no one (a
+person who moves uncovers what is behind them; someone who was there from the first frame is
+held out of it, `first_sight`) and afterwards follows the scene slowly: pixels that belong
 to no one move `update_rate` of the way towards the new reading (every `update_every` frames).
 A reading nearer than the background by more than `tolerance(z)` = `tol_mm` + `tol_per_m2` z^2
 (the disparity step grows with z^2) is a candidate; so is one farther away (the background was

@@ -20,6 +20,14 @@ class SegmenterConfig:
     tol_mm: float = 30.0
     """A reading nearer than the background by more than tol_mm + tol_per_m2 z^2 is a candidate."""
     tol_per_m2: float = 9.0
+    # -- people in view from the first frame (first_sight.py) --
+    first_sight_free: float = 0.7
+    """A region on the first frame stands out (is kept out of the background) when at least
+    this share of its outline borders no reading, the floor or something farther."""
+    first_sight_group_mm: float = 500.0
+    """Regions beside each other in the image and this near in mean depth are one body."""
+    first_sight_moved_m2: float = 0.01
+    """Such a region is released from the background once this much of its inside moved."""
     # -- floor (floor.py) --
     floor_mm: float = 30.0
     """Candidates within this of the floor plane are dropped (feet rest on it)."""

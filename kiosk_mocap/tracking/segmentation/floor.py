@@ -29,12 +29,14 @@ class FloorPlane:
 def fit_floor(depth_mm: np.ndarray, intrinsics: DepthIntrinsics,
               rng: np.random.Generator | None = None, samples: int = 3000,
               iterations: int = 200, tolerance_m: float = 0.03,
-              max_angle_deg: float = 50.0) -> FloorPlane | None:
+              max_angle_deg: float = 50.0, min_image_share: float = 0.1) -> FloorPlane | None:
     """The floor in a depth image (typically the background model), or None if none is seen.
 
     RANSAC over points of the lower two thirds of the image: planes whose normal is within
     max_angle_deg of the camera's +Y, below the camera; the one with the most points within
     tolerance_m wins, ties to the lower one, then a least-squares refit on its inliers.
+    A floor covers at least min_image_share of that part of the image: a smaller plane is a
+    person's thighs or feet where the background was removed, not the floor.
     """
     rng = rng or np.random.default_rng(0)
     d = np.asarray(depth_mm)
@@ -69,7 +71,8 @@ def fit_floor(depth_mm: np.ndarray, intrinsics: DepthIntrinsics,
     best = np.flatnonzero(counts == counts.max())
     k = best[np.argmax(off[best])]                       # the lowest of equally good planes
     inliers = dist[:, k] < tolerance_m
-    if inliers.sum() < max(30, 0.05 * len(pts)):
+    if inliers.sum() < max(30, 0.05 * len(pts)) or \
+            inliers.mean() * idx.size < min_image_share * sub.size:
         return None
     p = pts[inliers]
     centre = p.mean(axis=0)

@@ -83,11 +83,15 @@ class People:
         pieces = [int(k) for k in np.argsort(-regions.count[1:]) + 1
                   if not owner[k] and area[k] >= c.min_piece_m2]
         contact = self._background_contact(depth_mm, regions, pieces) if pieces else None
+        unmoved = self._unmoved(regions, count) if pieces and self._released.any() else \
+            np.zeros(count + 1, dtype=bool)
         fresh = []
         for comp in pieces:
-            if behind_share[comp] > 0.5 and contact[comp] > c.background_contact:
+            if unmoved[comp] or (
+                    behind_share[comp] > 0.5 and contact[comp] > c.background_contact):
                 # farther than the background, or where it was unknown, and continuing the
-                # background around it: what someone covered while it was learned
+                # background around it: what someone covered while it was learned; or
+                # what stood out beside a person on the first frame and never moved
                 self._absorb(depth_mm, regions.image_index(region == comp, image_columns))
                 continue
             owner[comp] = self._touching_player(comp, regions, owner) or self._same_body(

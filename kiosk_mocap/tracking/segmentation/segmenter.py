@@ -8,6 +8,7 @@ import numpy as np
 from ...sensor.depth import DepthIntrinsics
 from . import background as bg
 from .config import SegmenterConfig
+from .first_sight import Islands, standing_out
 from .floor import FloorPlane, fit_floor, floor_limit
 from .grow import Grow
 from .people import People
@@ -39,6 +40,10 @@ class Segmenter(People, Grow, Tracks):
         self._suspect = np.zeros(self.shape, dtype=bool)
         self._revealed_at = np.full(self.shape, -(1 << 30), dtype=np.int32)
         self._rng = np.random.default_rng(0)
+        self._islands: Islands | None = None
+        # released islands' first readings (0 elsewhere): what still reads so is static
+        self._released = np.zeros(self.shape, dtype=np.uint16)
+        self._read_at_start = np.zeros(self.shape, dtype=bool)     # the first frame's readings
         self._thresholds()
 
     def _thresholds(self) -> None:
@@ -56,12 +61,12 @@ class Segmenter(People, Grow, Tracks):
             d = d.astype(np.uint16)
         c = self.config
         self.frame += 1
-        if self.frame < c.learn_frames:
-            np.maximum(self.background, d, out=self.background)
-            if self.frame == c.learn_frames - 1:
-                self._learned()
-            else:
-                self._thresholds()
+        if self.frame == 0:
+            self._first_sight(d)
+        elif self._islands:
+            moved = self._islands.moved(d)
+            if moved.size:
+                self._release(moved)
         beyond = d > self._upper           # farther than a known background: it moved away
         candidates = ((d < self._lower) | beyond) & (d > 0)
         if self.floor is not None:
@@ -79,6 +84,14 @@ class Segmenter(People, Grow, Tracks):
         grown_in = self._grow(d, players)
         if grown_in is not None:
             boxes.append(grown_in)
+        if self.frame < c.learn_frames:
+            # the farthest reading of no one: a person who moves uncovers what is behind them,
+            # and what they cover (or where the background was removed) is never learned
+            np.maximum(self.background, d, out=self.background, where=players == 0)
+            if self.frame == c.learn_frames - 1:
+                self._learned()
+            else:
+                self._thresholds()
         visible = self._observe(d, players, boxes)
         self._forget()
         self._choose_tracked(visible)
@@ -88,6 +101,43 @@ class Segmenter(People, Grow, Tracks):
         self._previous = players
         self._previous_depth = d
         return Segmentation(players, self.tracked, visible, self.frame)
+
+    def _first_sight(self, depth_mm: np.ndarray) -> None:
+        """The first frame: the background is what it reads; the regions that stand out like
+        a person (`first_sight.standing_out`) are held, to be released (their background
+        unknown, so that whoever is there becomes a candidate, whole) once they move, or at
+        once where the background was removed (no floor, most of the frame no reading)."""
+        if not self._fixed_floor:
+            floor = fit_floor(depth_mm, self.intrinsics)
+            if floor is not None:
+                self._set_floor(floor)
+        islands = standing_out(depth_mm, self._floor_limit, self.intrinsics, self.config)
+        self._islands = Islands(islands, depth_mm, self.intrinsics, self.config,
+                                self.floor is not None)
+        self._read_at_start = depth_mm > 0
+        if self._islands.nothing_uncovers:
+            # the background was removed: whatever is left is someone, nothing to wait for
+            self.background[:] = np.where(islands > 0, 0, depth_mm)
+            self._islands = None
+        else:
+            self.background[:] = depth_mm
+        self._thresholds()
+
+    def _release(self, pixels: np.ndarray) -> None:
+        """An island moved: its background becomes unknown, and so does what was learned
+        around it where the first frame had no reading (where the background was removed,
+        what the person covered while still held: it was theirs)."""
+        self.background.ravel()[pixels] = 0
+        self._released.ravel()[pixels] = self._islands.first_mm.ravel()[pixels]
+        h, w = self.shape
+        rows, columns = pixels // w, pixels % w
+        z = float(np.median(self._islands.first_mm.ravel()[pixels])) / 1000.0
+        margin_u = int(self.config.grow_margin_m * self.intrinsics.fx / max(z, 0.5))
+        margin_v = int(self.config.grow_margin_m * self.intrinsics.fy / max(z, 0.5))
+        window = (slice(max(rows.min() - margin_v, 0), rows.max() + 1 + margin_v),
+                  slice(max(columns.min() - margin_u, 0), columns.max() + 1 + margin_u))
+        self.background[window][~self._read_at_start[window]] = 0
+        self._thresholds()
 
     def _learned(self) -> None:
         if not self._fixed_floor:
@@ -100,3 +150,25 @@ class Segmenter(People, Grow, Tracks):
         """Learn these pixels into the background at once (they were background all along)."""
         bg.absorb(self.background, self._lower, self._upper, depth_mm, flat_pixels, self.config)
         self._suspect.ravel()[flat_pixels] = False
+        self._released.ravel()[flat_pixels] = 0
+
+    def _unmoved(self, regions, count: int) -> np.ndarray:
+        """Per region, whether it holds pixels of a released island (`first_sight.Islands`)
+        and shows almost nothing new since the first frame (less than min_piece_m2 read
+        nearer than then, or, elsewhere, nearer than the background; a reading where the
+        first frame had none is the shadow someone cast then): what stood out beside the
+        person who moved off (a box they touched), not them, for a person who moved shows
+        up in front of something."""
+        box = regions.box
+        first = self._released[box].ravel()[regions.index].astype(np.float64)
+        c = self.config
+        tolerance = c.tol_mm + c.tol_per_m2 * (first * 1e-3) ** 2
+        known = self.background[box].ravel()[regions.index] > 0
+        lower = self._lower[box].ravel()[regions.index]
+        new = np.where(first > 0, regions.depth < first - tolerance,
+                       known & (regions.depth < lower))
+        bins = count + 1
+        new_m2 = np.bincount(regions.region, weights=new * regions.depth ** 2,
+                             minlength=bins) * 1e-6 / (self.intrinsics.fx * self.intrinsics.fy)
+        held = np.bincount(regions.region, weights=first > 0, minlength=bins)
+        return (held > 0) & (new_m2 < c.min_piece_m2)
