@@ -30,6 +30,7 @@ COMMANDS = {
     "train-tracker": "train_tracker",
     "track": "track",
     "eval-tracker": "eval_tracker",
+    "eval-real": "eval_real",
     "interpolate": "interpolate",
     "fill": "fill",
     "resample": "resample",

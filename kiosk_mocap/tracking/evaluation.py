@@ -119,7 +119,8 @@ class Tally:
         tp = share(self.tracked_within, self.tracked)
         for j, n in enumerate(JOINT_NAMES):
             per[n] = {"within_10cm": _f(w[j]), "within_10cm_smoothed": _f(ws[j]),
-                      "mean_error_m": _f(me[j]), "tracked_share": _f(share(self.tracked[j], self.scored[j])),
+                      "mean_error_m": _f(me[j]), "given": _f(share(self.estimated[j], self.scored[j])),
+                      "tracked_share": _f(share(self.tracked[j], self.scored[j])),
                       "tracked_precision": _f(tp[j])}
         tot = self.scored.sum()
         return {

@@ -18,8 +18,10 @@ before its children) and decides each joint:
   from the previous frame (the previous frame as the prior), stretched to the learned bone
   length; after that, or with no previous frame, its proposal however uncertain (so a joint
   is never stuck on a stale prior).
-- **NotTracked** — nothing to go on, or the joint lies outside the view (outside the image
-  or nearer than 0.4 m / beyond 4.5 m).
+- **NotTracked** — nothing to go on, the joint lies outside the view (outside the image
+  or nearer than 0.4 m / beyond 4.5 m), or it is a leg's and the silhouette ends too near
+  below HipCenter to hold it (a desk or the bottom of the image cuts the person off at the
+  waist: `FitConfig.knee_room`).
 
 Before the walk, where the top of the view cuts the person's head or torso off, the torso
 joints are kept from falling below their height in the last whole frames
@@ -64,6 +66,8 @@ _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
                    if "Left" in JOINT_NAMES[j]])          # (8, 2): left, right
 
 _TORSO = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "ShoulderCenter")])
+_LEG_CHAINS = [tuple(JOINT_NAMES.index(f"{part}{side}") for part in ("Knee", "Ankle", "Foot"))
+              for side in ("Left", "Right")]
 _HIP_CENTER, _SPINE, _SHOULDER_CENTER = _TORSO
 
 # How far the hips lie below HipCenter along the trunk (the line from ShoulderCenter through
@@ -173,6 +177,15 @@ class FitConfig:
     cut_height_slack_m: float = 0.03
     height_frames: int = 30
     max_raise_m: float = 0.4
+    # where the person's silhouette ends this little below HipCenter (a desk, or the bottom
+    # of the image, cuts them off at the waist) there is no room for the legs: knees,
+    # ankles and feet NotTracked when it is less than `knee_room` of a thigh, ankles and
+    # feet when less than `ankle_room` of thigh and shin (sitting, the feet are still seen
+    # about a thigh below the hips); the lengths learned for the person, else these
+    knee_room: float = 0.6
+    ankle_room: float = 0.4
+    thigh_m: float = 0.42
+    shin_m: float = 0.42
 
 
 @dataclass
@@ -332,15 +345,16 @@ class SkeletonFit:
 
     def update(self, proposals: np.ndarray, confidence: np.ndarray,
                candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None,
-               up: np.ndarray | None = None, top_cut_m: float = 0.0
-               ) -> tuple[np.ndarray, np.ndarray]:
+               up: np.ndarray | None = None, top_cut_m: float = 0.0,
+               lowest_row: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
         states (20,) uint8. candidates (20, K, 3) and candidate_share (20, K): every mode
         of each joint's parts and its density against the densest (`Proposals.candidates`),
         the second choices; without them a joint that does not fit goes to its prior. up
         (3,): the floor's unit normal, camera space, when known; top_cut_m: how wide the
         top of the view crosses the person in this frame (`features.top_cut_width`; see
-        `head_cut_m`, `torso_cut_m`)."""
+        `head_cut_m`, `torso_cut_m`); lowest_row: the lowest image row of the person's
+        silhouette (see `knee_room`)."""
         c = self.config
         prop = np.array(proposals, dtype=np.float64)
         conf = np.array(confidence, dtype=np.float64)
@@ -408,6 +422,7 @@ class SkeletonFit:
                 continue
             states[j] = TrackingState.INFERRED
         states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
+        states[self._no_room_for_legs(pos, lowest_row)] = TrackingState.NOT_TRACKED
         pos[states == TrackingState.NOT_TRACKED] = np.nan
         self._learn(pos, states)
         self._note_heights(pos, states, up, head_cut)
@@ -415,6 +430,26 @@ class SkeletonFit:
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
         return pos, self._reported(states, prop, conf, pos)
+
+    def _no_room_for_legs(self, pos: np.ndarray, lowest_row: int | None) -> np.ndarray:
+        """(20,) the leg joints for which the silhouette leaves no room below HipCenter."""
+        out = np.zeros(JOINT_COUNT, bool)
+        hip = pos[_HIP_CENTER]
+        if lowest_row is None or self.intrinsics is None or not np.isfinite(hip).all() or \
+                hip[2] <= 0:
+            return out
+        c = self.config
+        i = self.intrinsics
+        hip_row = i.cy - i.fy * hip[1] / hip[2]
+        room = (lowest_row + 0.5 - hip_row) * hip[2] / i.fy
+        for knee, ankle, foot in _LEG_CHAINS:
+            thigh = self.lengths[knee] if np.isfinite(self.lengths[knee]) else c.thigh_m
+            shin = self.lengths[ankle] if np.isfinite(self.lengths[ankle]) else c.shin_m
+            if room < c.knee_room * thigh:
+                out[[knee, ankle, foot]] = True
+            elif room < c.ankle_room * (thigh + shin):
+                out[[ankle, foot]] = True
+        return out
 
     def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
                   pos: np.ndarray) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 Per frame: `Segmenter` finds the tracked person; a subsample of their pixels (a grid step
 chosen so that at most `max_points` remain) goes through the forest (`Forest.predict`,
-path-only), joined by the cut-off forest where the top of the image cuts the person's head
+path-only; where the person is cut off at the bottom, their depth continued below the cut,
+`bottom_cut`), joined by the cut-off forest where the top of the image cuts the person's head
 or more off, whose part probabilities are weighted against the parts' rarity in training
 (`TrackerModel.part_probabilities`); the limb parts' probabilities are shared out anew by
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
@@ -24,8 +25,9 @@ import numpy as np
 from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, JOINT_NAMES, TrackingState
+from .bottom_cut import bottom_cut_rows, continue_below
 from .budget import FULL_SEEDS, FrameBudget
-from .features import person_depth, pixel_points, top_cut_width
+from .features import BACKGROUND_M, person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
 from .prior import predict, skeleton_prior
@@ -113,6 +115,9 @@ class Tracker:
         rows, cols = np.nonzero(mask[::step, ::step])          # the grid's pixels, in order
         rows, cols = rows * step, cols * step
         depth_m = person_depth(depth_mm, mask)
+        cut = bottom_cut_rows(mask, depth_mm, self.intrinsics.fx)
+        if cut is not None:                     # cut off at the bottom: the body goes on
+            depth_m = continue_below(depth_m, mask, cut, self.intrinsics.fx, BACKGROUND_M)
         m = self.model
         if top_cut_m is None:
             top_cut_m = top_cut_width(mask, depth_mm, self.intrinsics.fx)
@@ -193,7 +198,8 @@ class Tracker:
         floor = self.segmenter.floor
         up = None if floor is None else np.asarray(floor.normal, dtype=np.float64)
         positions, states = self.fit.update(sided, conf, props.candidates,
-                                            props.candidate_share, up, top_cut)
+                                            props.candidate_share, up, top_cut,
+                                            int(np.flatnonzero(mask.any(axis=1))[-1]))
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

@@ -304,7 +304,7 @@ def test_tracker_adds_the_cut_off_forest_where_the_top_cuts_the_person_off(top_r
     intr = kinect_intrinsics(320)
     depth = np.full((240, 320), 3500, np.uint16)
     mask = np.zeros(depth.shape, bool)
-    mask[20:160, 100:200] = True
+    mask[20:, 100:200] = True        # down to the image's last row: no cut there to continue
     mask[top_rows, top_cols] = True
     depth[mask] = 2000
     assert (top_cut_width(mask, depth, intr.fx) >= model.cut_width_m) == cut_off
