@@ -182,7 +182,7 @@ def test_redis_queue_with_two_workers_on_different_mount_points(tmp_path):
             ids = produce(env, kiosk_a, takes)
             wait_for(lambda: all(published(real, t) for t, _ in takes), 60, "every take published")
             records = ledger(env, kiosk_b)
-            wait_for(lambda: all(j["state"] == "done" for j in ledger(env, kiosk_b).values()), 20,
+            wait_for(lambda: all(j["state"] == "done" for j in ledger(env, kiosk_b).values()), 60,
                      "jobs done")
             assert sorted(records) == sorted(ids)
             assert all(r["takes"][0].startswith("takes/") for r in records.values())

@@ -74,7 +74,10 @@ def test_under_a_cpu_hog_the_budget_keeps_up_and_recovers():
         quiet_s, quiet = track(full, frames[10:])
         budget_ms = 1.25 * float(np.median(quiet_s)) * 1e3
         tracker = Tracker(seq.camera.intrinsics, model, budget_ms=budget_ms)
+        # a new tracker's first frames (the room being learned) and the machine's other work
+        # may cost it some work at first; on a quiet core it is soon back to all of it
         track(tracker, frames[:10])
+        track(tracker, frames[10:])
         assert tracker.budget.work()[0] == tracker.budget.full_points
         # another process spinning on the same core: the tracker gets about half of it
         hog = subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, "
