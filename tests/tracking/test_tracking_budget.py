@@ -84,13 +84,7 @@ def test_under_a_cpu_hog_the_budget_keeps_up_and_recovers():
         hog = subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, "
                                 f"{{{cpu}}})\nwhile True: pass"])
         time.sleep(0.2)
-        # frame by frame, the budgeted tracker and the full one under the same load
-        loaded_s, loaded, hogged_s = [], [], []
-        for f in frames[10:]:
-            t, out = track(tracker, [f])
-            loaded_s.append(t[0])
-            loaded += out
-            hogged_s.append(track(full, [f])[0][0])
+        _, loaded = track(tracker, frames[10:])
         points = tracker.max_points
         hog.kill()
         hog.wait()
