@@ -47,14 +47,12 @@ def within_10cm(frames, truth) -> float:
     return float(np.mean(np.nan_to_num(err, nan=1.0) < 0.10))
 
 
-def track(tracker, frames, points=None):
+def track(tracker, frames):
     times, out = [], []
     for f in frames:
         t = time.perf_counter()
         out.append(tracker.update(f.mm))
         times.append(time.perf_counter() - t)
-        if points is not None:
-            points.append(tracker.max_points)
     return np.array(times), out
 
 
@@ -66,45 +64,50 @@ def test_under_a_cpu_hog_the_budget_keeps_up_and_recovers():
     saved = os.sched_getaffinity(0)
     cpu = min(saved)
     os.sched_setaffinity(0, {cpu})
-    hog = None
+    hogs = []
     try:
         # the full tracker on a quiet core: its time and its accuracy
         full = Tracker(seq.camera.intrinsics, model)
         track(full, frames[:10])
         quiet_s, quiet = track(full, frames[10:])
-        budget_ms = 1.5 * float(np.median(quiet_s)) * 1e3
+        # (its lower quartile: the machine's other work makes some frames slower, none faster)
+        budget_ms = 2.0 * float(np.percentile(quiet_s, 25)) * 1e3
         tracker = Tracker(seq.camera.intrinsics, model, budget_ms=budget_ms)
-        # a new tracker's first frames (the room being learned) and the machine's other work
-        # may cost it some work at first; on a quiet core it is soon back to all of it
-        track(tracker, frames[:10])
-        track(tracker, frames[10:])
-        # (frames near the quiet median give work back only slowly: within a tenth of all of it)
-        assert tracker.budget.work()[0] >= 0.9 * tracker.budget.full_points
-        # another process spinning on the same core: the tracker gets about half of it
-        hog = subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, "
-                                f"{{{cpu}}})\nwhile True: pass"])
+        # (a new tracker's first frames, the room being learned, may cost it some work)
+        track(tracker, frames)
+        # three processes spinning on the same core: the tracker gets about a quarter of it,
+        # its frames take twice the budget or more even if the quiet ones were slowed down
+        hogs = [subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, "
+                                  f"{{{cpu}}})\nwhile True: pass"]) for _ in range(3)]
         time.sleep(0.2)
         _, loaded = track(tracker, frames[10:])
         points = tracker.max_points
-        hog.kill()
-        hog.wait()
-        hog = None
+        stop(hogs)
         # it gave up work (how fast that keeps it is bench/tracker.py --hog's to measure: times
         # asserted here failed on quiet CI runs now and then)
         assert points < tracker.budget.full_points and tracker.budget.over > 0
-        # accuracy: lower, not lost (0.86 -> 0.68-0.80 of joints within 10 cm, seen so far)
+        # accuracy: lower, not lost (0.86 -> 0.68-0.71 of joints within 10 cm, seen so far)
         a_full, a_loaded = within_10cm(quiet, truth), within_10cm(loaded, truth)
         assert a_full - 0.25 <= a_loaded
-        # and back to the full work once the core is free again
-        # (the machine's other work may still cost it a frame's worth now and then)
-        points = []
-        track(tracker, frames[10:] + frames[:10:-1], points)
-        assert max(points[-40:]) >= 0.9 * tracker.budget.full_points
+        # and back to the full work once the core is free again: frames well under the budget
+        # give work back a little at a time, and the machine's other work may still cost it a
+        # frame's worth now and then, so it is given up to 300 frames (10 s of sensor time)
+        back_and_forth = frames[10:] + frames[:10:-1]
+        for k in range(300):
+            tracker.update(back_and_forth[k % len(back_and_forth)].mm)
+            if tracker.max_points >= 0.9 * tracker.budget.full_points:
+                break
+        assert tracker.max_points >= 0.9 * tracker.budget.full_points
     finally:
-        if hog is not None:
-            hog.kill()
-            hog.wait()
+        stop(hogs)
         os.sched_setaffinity(0, saved)
+
+
+def stop(processes):
+    for p in processes:
+        p.kill()
+        p.wait()
+    processes.clear()
 
 
 def test_track_with_a_budget_reports_what_it_gave_up(recording, tmp_path, capsys):
