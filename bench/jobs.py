@@ -1,6 +1,6 @@
 """Benchmark: a day's takes converted through the job queue, against the converter in a loop.
 
-    python bench/jobs.py [--takes 100] [--profiles humanik] [--workdir DIR]
+    python bench/jobs.py [--takes 100] [--rounds 2] [--profiles humanik] [--workdir DIR]
 
 It writes `--takes` takes of 20-60 s of real Kinect motion (the MSRC-12 sequences in
 ../shared/data/msrc12 played one after another, each take starting from another sequence) with
@@ -9,8 +9,10 @@ the live TakeWriter, then, in the same run:
 - direct: the convert job's own build function (`read_take`, then `write_output` for every
   profile, each file written atomically and fsynced as `convert -o` writes it) for every take,
   one after another in a fresh process (as a worker's job runs), into a plain folder: the work
-  a convert job does and nothing around it. It runs before and after the 1-worker run and the two are averaged, so a
-  machine that gets busier or quieter during the run does not count as queue overhead.
+  a convert job does and nothing around it. Direct passes alternate with 1-worker passes
+  (`--rounds`, default 2: direct, 1 worker, direct, 1 worker, direct), and each 1-worker pass is
+  set against the mean of the two direct passes either side of it, so that a machine that gets
+  busier or quieter during the run does not count as queue overhead.
 - queue, 1 worker and 2 workers: `kiosk-mocap worker` processes on a fresh SQLite queue, already
   started; every take handed over with `take_finished` (as the capture service does), timed until
   the ledger says every job is done (each result stored, the take's folder published whole with
@@ -79,10 +81,13 @@ def write_takes(spool: Path, count: int, seed: int = 0) -> list[Path]:
 def direct(paths: list[Path], profiles: list[str], out: Path) -> tuple[float, list[float]]:
     """The convert job's build called in a loop, in a fresh process, as a worker's job runs
     (in this process, which wrote the takes first, the same loop ran 15-20% slower than in a
-    worker in two runs: the baseline would have flattered the queue)."""
+    worker in two runs: the baseline would have flattered the queue), in a session of its own as
+    the workers are (with the kernel's autogroup scheduling, a session's processes share one
+    slice of the CPU: on a busy machine a worker in a session of its own converted 5x faster than
+    the same loop in this one)."""
     out.mkdir()
     done = subprocess.run([sys.executable, __file__, "--direct", str(out), *args_of(paths, profiles)],
-                          capture_output=True, text=True, cwd=ROOT)
+                          capture_output=True, text=True, cwd=ROOT, start_new_session=True)
     if done.returncode:
         raise SystemExit(f"the direct loop failed:\n{done.stderr}")
     times = json.loads(done.stdout)
@@ -106,8 +111,9 @@ def direct_loop(out: Path, paths: list[Path], profiles: list[str]) -> dict:
 
 
 def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, profiles: list[str],
-                  name: str) -> tuple[float, list[dict]]:
-    """Seconds from handing the first take over to the last job done, and the jobs' records."""
+                  name: str) -> tuple[float, list[dict], float]:
+    """Seconds from handing the first take over to the last job done, the jobs' records, and
+    seconds from handing it over to the first job's start."""
     run = workdir / name
     run.mkdir()
     config = run / "config.toml"
@@ -135,7 +141,8 @@ def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, p
         records = jobs.queue.records()
         bad = [r for r in records if r["state"] != "done"]
         assert not bad and len(records) == len(paths), bad[:3]
-        return max(r["finished_at"] for r in records) - start, records
+        pickup = min(r["started_at"] for r in records) - start
+        return max(r["finished_at"] for r in records) - start, records, pickup
     finally:
         for proc in procs:
             os.killpg(proc.pid, 2)
@@ -172,6 +179,7 @@ def main() -> int:
     parser.add_argument("--takes", type=int, default=100)
     parser.add_argument("--profiles", nargs="+", default=["humanik"])
     parser.add_argument("--workdir", type=Path)
+    parser.add_argument("--rounds", type=int, default=2, help="1-worker passes, each between two direct ones")
     parser.add_argument("--direct", type=Path, help=argparse.SUPPRESS)   # the direct loop's process
     parser.add_argument("paths", nargs="*", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -191,33 +199,49 @@ def main() -> int:
         print(f"wrote {len(paths)} takes of 20-60 s ({size / 1e6:.0f} MB of XML) in "
               f"{time.perf_counter() - t0:.0f} s; profiles {', '.join(args.profiles)}")
         load = lambda: " ".join(f"{x:.2f}" for x in os.getloadavg())  # noqa: E731
-        first = direct(paths, args.profiles, workdir / "direct")
-        print(f"direct:    {first[0]:7.1f} s  (load {load()})")
-        one, one_jobs = through_queue(paths, spool, workdir, 1, args.profiles, "one")
-        print(f"1 worker:  {one:7.1f} s  (load {load()})")
-        again = direct(paths, args.profiles, workdir / "direct-again")
-        print(f"direct:    {again[0]:7.1f} s  (again; load {load()})")
-        two, two_jobs = through_queue(paths, spool, workdir, 2, args.profiles, "two")
+        # direct and 1-worker passes alternate, each 1-worker pass set against the mean of the
+        # direct passes either side of it, so that a machine getting busier or quieter during
+        # the run does not count as queue overhead
+        directs = [direct(paths, args.profiles, workdir / "direct0")]
+        print(f"direct:    {directs[0][0]:7.1f} s  (load {load()})")
+        ones = []
+        for r in range(args.rounds):
+            ones.append(through_queue(paths, spool, workdir, 1, args.profiles, f"one{r}"))
+            print(f"1 worker:  {ones[-1][0]:7.1f} s  (load {load()})")
+            directs.append(direct(paths, args.profiles, workdir / f"direct{r + 1}"))
+            print(f"direct:    {directs[-1][0]:7.1f} s  (load {load()})")
+        two, two_jobs, _ = through_queue(paths, spool, workdir, 2, args.profiles, "two")
         print(f"2 workers: {two:7.1f} s  (load {load()})")
         n = len(paths)
-        direct_total = (first[0] + again[0]) / 2
-        direct_each = statistics.median(first[1] + again[1])
+        direct_total = statistics.mean(d[0] for d in directs)
+        direct_all = [t for d in directs for t in d[1]]
+        direct_each = statistics.median(direct_all)
+        one = statistics.mean(total for total, _, _ in ones)
+        one_jobs = [r for _, records, _ in ones for r in records]
         job_time = lambda r: r["finished_at"] - r["started_at"]  # noqa: E731
         print()
         print(f"{'':<18} {'total s':>8} {'jobs/s':>7} {'median s/job':>13}")
-        for name, total, each in (("direct (mean)", direct_total, first[1] + again[1]),
+        for name, total, each in (("direct (mean)", direct_total, direct_all),
                                   ("queue, 1 worker", one, [job_time(r) for r in one_jobs]),
                                   ("queue, 2 workers", two, [job_time(r) for r in two_jobs])):
             print(f"{name:<18} {total:8.1f} {n / total:7.2f} {statistics.median(each):13.3f}")
-        overhead = (one - direct_total) / n
+        paired_ends = [total - (a[0] + b[0]) / 2 for (total, _, _), a, b in zip(ones, directs, directs[1:])]
+        overhead = statistics.mean(paired_ends) / n
         inside = statistics.median(job_time(r) - r["build_s"] for r in one_jobs if r.get("build_s") is not None)
         gap = statistics.median(_gaps(one_jobs))
         print()
-        print(f"queue overhead per job, end to end (1 worker against direct): {overhead * 1000:.1f} ms, "
-              f"{overhead / (direct_total / n) * 100:.1f}% of a direct conversion (target under 5%)")
+        print(f"queue overhead per job, end to end (each 1-worker pass against the direct passes "
+              f"either side): {overhead * 1000:.1f} ms, {overhead / (direct_total / n) * 100:.1f}% of "
+              f"a direct conversion (target under 5%); passes: "
+              + ", ".join(f"{e / n * 1000:.1f}" for e in paired_ends) + " ms")
         print(f"  paired, within each job: {inside * 1000:.1f} ms in the job beside its conversion "
               f"+ {gap * 1000:.1f} ms between jobs = {(inside + gap) * 1000:.1f} ms, "
               f"{(inside + gap) / direct_each * 100:.1f}% of the median direct conversion")
+        for r, (_, records, pickup) in enumerate(ones):
+            builds = sum(x["build_s"] for x in records)
+            print(f"  1-worker pass {r + 1}: first job started {pickup * 1000:.0f} ms after the first "
+                  f"take was handed over; its conversions took {builds:.1f} s in the worker "
+                  f"against {(directs[r][0] + directs[r + 1][0]) / 2:.1f} s direct")
         print(f"speed-up of the second worker: {one / two:.2f}x (target at least 1.7x on 2 cores)")
         print(f"load average after: {load()}")
     finally:

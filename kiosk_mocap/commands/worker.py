@@ -21,6 +21,7 @@ from .arguments import positive_number, whole_number
 log = logging.getLogger("kiosk_mocap.worker")
 HEARTBEAT_S = 10.0
 PRUNE_EVERY_S = 3600.0
+IDLE_POLL_S = 0.25
 
 
 def add_parser(subparsers, name):
@@ -68,8 +69,12 @@ def run(args: argparse.Namespace) -> int:
                                         daemon=True))
     for thread in threads:
         thread.start()
+    # SQLite cannot wake a consumer, so an idle one polls: at most every IDLE_POLL_S, so that a
+    # take finished after a quiet spell starts converting within that (a poll is one indexed
+    # SELECT, well under a millisecond). Redis blocks on the list instead and never polls.
     consumer = jobs.queue.huey.create_consumer(workers=args.concurrency, worker_type="process",
-                                               periodic=False, initial_delay=0.05, max_delay=1.0)
+                                               periodic=False, initial_delay=0.05,
+                                               max_delay=IDLE_POLL_S)
     try:
         consumer.run()
     finally:
