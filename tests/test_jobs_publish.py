@@ -55,9 +55,8 @@ def test_a_take_edited_in_place_with_its_mtime_put_back_is_not_taken_for_the_pla
 
 
 def test_every_file_a_convert_job_makes_is_the_one_convert_o_makes(spool, tmp_path):
-    """Byte for byte, against `kiosk-mocap convert TAKE -o NAME`. A glb
-    holds its file's name (scene, skin and animation are named after it, and the GLB header's
-    lengths follow it), so the same motion under another name differs there and only there."""
+    """Byte for byte, against `kiosk-mocap convert TAKE -o NAME`, whatever NAME is (a glb's
+    scene, skin and animation are named after the take, not after the output file)."""
     config = tmp_path / "formats.toml"
     config.write_text('[jobs]\non_new_take = ["convert"]\nprofiles = ["humanik", "kinect"]\n'
                       'formats = ["bvh", "glb", "ma"]\n')
@@ -73,12 +72,10 @@ def test_every_file_a_convert_job_makes_is_the_one_convert_o_makes(spool, tmp_pa
         profile = path.name.split(".")[1]
         assert main(["convert", str(take), "-o", str(by_hand / path.name), "--profile", profile]) == 0
         assert (by_hand / path.name).read_bytes() == path.read_bytes(), path.name
-    # The same motion named otherwise: the name and the lengths are all that differ.
     other = by_hand / "Walk.glb"
     assert main(["convert", str(take), "-o", str(other), "--profile", "humanik"]) == 0
-    theirs, mine = glb_chunks(other), glb_chunks(folder / "T0001.humanik.glb")
-    assert theirs[1] == mine[1]                        # the binary buffer
-    assert theirs[0].replace('"Walk"', '"T0001.humanik"') == mine[0]
+    assert other.read_bytes() == (folder / "T0001.humanik.glb").read_bytes()
+    assert '"name":"T0001"' in glb_chunks(other)[0].replace(" ", "")
 
 
 def glb_chunks(path):

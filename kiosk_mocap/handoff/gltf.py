@@ -113,11 +113,14 @@ def write_gltf(motion, path: str | os.PathLike, *, binary: bool | None = None,
                name: str | None = None, units: str = "cm", **convert_options):
     """Write `motion` (a take, a BVH of ours or a rig; see rig.rig_from) as binary glTF (.glb)
     or as JSON with the buffer embedded as a data URI (.gltf); `binary` None: by the extension.
-    Lengths are in metres whatever `units` (glTF's unit). Returns convert's report when
+    Lengths are in metres whatever `units` (glTF's unit). The scene, skin and animation are
+    named `name`, by default after the take's file (`source`), else after this file, so that a
+    take gives the same bytes whatever its output is called. Returns convert's report when
     `motion` was a take."""
     rig, report = rig_from(motion, units, **convert_options)
     path = os.fspath(path)
-    gltf, data = gltf_document(rig, name or os.path.splitext(os.path.basename(path))[0])
+    named_after = convert_options.get("source") or path
+    gltf, data = gltf_document(rig, name or os.path.splitext(os.path.basename(named_after))[0])
     if binary is None:
         binary = not path.lower().endswith(".gltf")
     gltf.set_binary_blob(data)
