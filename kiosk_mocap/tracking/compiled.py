@@ -1,9 +1,11 @@
 """The tracker's hot loops compiled with numba: the forest walk and the weighted mean shift
-(with the support of its modes). Each does the arithmetic of its numpy reference (`forest.Forest.predict_reference`,
-`proposals.mean_shift(reference=True)`) in the same order and precision, pixel by pixel and point
-by point, without the reference's per-level gathers and padded tables: the forest's
-probabilities come out identical, the mean shift's modes within float rounding (the
-reference's matrix products sum in another order).
+(with the support of its modes). Each does the arithmetic of its numpy reference
+(`forest.Forest.predict_reference`, `proposals.mean_shift(reference=True)`) pixel by pixel
+and point by point, without the reference's per-level gathers and padded tables: the
+forest's probabilities come out identical (the same float32 arithmetic in the same
+order), the mean shift's modes within float rounding (the reference's matrix products sum
+in another order, the compiled sums run a few points at a time on vector registers with an
+exp of its own, `exp_nonpositive`).
 
 numba caches the compiled code (`cache=True`) beside this file; where that folder is not
 writable (a system install under systemd's ProtectSystem=strict) in the state folder
@@ -48,6 +50,10 @@ _cache = _cache_dir()
 if _cache:
     numba.config.CACHE_DIR = str(_cache)
 _jit = numba.njit(cache=_cache is not False, nogil=True, boundscheck=False, fastmath=False)
+# sums that may be reordered, so that a loop of them runs on vector registers: only where
+# the order changes the result by rounding alone
+_jit_sums = numba.njit(cache=_cache is not False, nogil=True, boundscheck=False,
+                       fastmath={"reassoc", "contract"})
 
 
 @intrinsic
@@ -72,6 +78,35 @@ def _prefetch_row(typingctx, array, row):
     return numba.types.void(array, row), codegen
 
 
+@intrinsic
+def _as_float64(typingctx, bits):
+    """The float64 whose bits are the int64 `bits`."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return numba.types.float64(numba.types.int64), codegen
+
+
+_LN2_HI = 6.93147180369123816490e-01        # ln 2 in two parts (Cody and Waite): k * _LN2_HI
+_LN2_LO = 1.90821492927058770002e-10        # is exact for the k that occur
+_INV_LN2 = 1.44269504088896338700e+00
+_TAYLOR = tuple(1.0 / math.factorial(k) for k in range(13, -1, -1))   # 1/13! .. 1/0!
+
+
+@_jit
+def exp_nonpositive(x):
+    """e^x for x <= 0, within one unit in the last place of `math.exp` above -700 and 0
+    below (where e^x < 1e-304): plain arithmetic, which a loop can run on vector registers,
+    where `math.exp` is a call per number. x = k ln 2 + r, |r| <= ln 2 / 2; e^r by its
+    Taylor series to r^13 (the rest under 1e-17 of it); 2^k made from its bits."""
+    k = np.rint(x * _INV_LN2)
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    p = 0.0
+    for c in _TAYLOR:
+        p = p * r + c
+    scale = _as_float64((np.int64(max(k, -1020.0)) + 1023) << 52)
+    return p * scale if x > -700.0 else 0.0
+
+
 @_jit
 def forest_probabilities(image, rows, cols, scale, table, float_table, pool, roots,
                          leaf_probs, background):
@@ -83,46 +118,59 @@ def forest_probabilities(image, rows, cols, scale, table, float_table, pool, roo
     The walk goes one level of one tree at a time for all the pixels still in it, and asks
     for each pixel's next node as soon as it knows it: by the time the level comes back to
     that pixel its node has arrived from memory (a pixel's next node depends on its last,
-    so walking one pixel to its leaf would wait for every fetch in turn)."""
+    so walking one pixel to its leaf would wait for every fetch in turn). The image is
+    read from a copy with a border of `background` one pixel wide, a probe off the image
+    clamped onto the border: no branch per probe. Indices are unsigned, which spares numba
+    the wrap-around of negative ones at every read."""
     n = rows.shape[0]
     classes = leaf_probs.shape[1]
     out = np.zeros((n, classes), np.float32)
-    node = np.empty(n, np.int64)
-    alive = np.empty(n, np.int64)
-    # a negative probe wraps to a huge unsigned one: one comparison per axis
-    uh, uw = np.uint64(image.shape[0]), np.uint64(image.shape[1])
+    h, w = image.shape
+    stride = w + 2
+    framed = np.full((h + 2) * stride, background, np.float32)
+    for r in range(h):
+        for c in range(w):
+            framed[(r + 1) * stride + c + 1] = image[r, c]
+    nodes = table.reshape(-1)                      # 4 int32 a node
+    thresholds = float_table.reshape(-1)
+    offsets = pool.reshape(-1)                     # 4 float32 a feature
+    u1, u2, u3, u4 = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
+    last_row, last_col = np.int64(h), np.int64(w)
+    node = np.empty(n, np.uint64)
+    alive = np.empty(n, np.uint64)
     for t in range(roots.shape[0]):
         for i in range(n):
-            node[i] = roots[t]
-            alive[i] = i
+            node[i] = np.uint64(roots[t])
+            alive[i] = np.uint64(i)
         count = n
         while count > 0:
             kept = 0
             for a in range(count):
                 i = alive[a]
-                nd = node[i]
-                f = table[nd, 1]
+                at = node[i] * u4
+                f = nodes[at + u1]
                 if f < 0:
-                    _prefetch_row(leaf_probs, table[nd, 2])
+                    _prefetch_row(leaf_probs, nodes[at + u2])
                     continue
                 r, c, s = rows[i], cols[i], scale[i]
-                # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`
-                pr = r + np.int64(np.rint(pool[f, 1] * s))
-                pc = c + np.int64(np.rint(pool[f, 0] * s))
-                u = image[pr, pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
-                    else background
-                pr = r + np.int64(np.rint(pool[f, 3] * s))
-                pc = c + np.int64(np.rint(pool[f, 2] * s))
-                v = image[pr, pc] if (np.uint64(pr) < uh) & (np.uint64(pc) < uw) \
-                    else background
-                child = table[nd, 2] if u - v <= float_table[nd, 0] else table[nd, 3]
+                # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`; a
+                # probe off the image lands on the border (row -1 or h, column -1 or w)
+                o = np.uint64(f) * u4
+                pr = min(max(r + np.int64(np.rint(offsets[o + u1] * s)), -1), last_row) + 1
+                pc = min(max(c + np.int64(np.rint(offsets[o] * s)), -1), last_col) + 1
+                u = framed[np.uint64(pr * stride + pc)]
+                pr = min(max(r + np.int64(np.rint(offsets[o + u3] * s)), -1), last_row) + 1
+                pc = min(max(c + np.int64(np.rint(offsets[o + u2] * s)), -1), last_col) + 1
+                v = framed[np.uint64(pr * stride + pc)]
+                # left (column 2) where the feature is <= the threshold, else right (3)
+                child = nodes[at + u2 + np.uint64(u - v > thresholds[at])]
                 _prefetch_row(table, child)
-                node[i] = child
+                node[i] = np.uint64(child)
                 alive[kept] = i
                 kept += 1
             count = kept
         for i in range(n):
-            p = table[node[i], 2]
+            p = np.uint64(nodes[node[i] * u4 + u2])
             for k in range(classes):
                 out[i, k] += leaf_probs[p, k]
     trees = np.float32(roots.shape[0])
@@ -159,6 +207,33 @@ def seed_candidates(counts, seed_share, most):
             at = 1.0 if c == top - 1 else c * step
             ranks[j, c] = np.int64(np.rint(at * (span - 1)))
     return ranks
+
+
+@_jit_sums
+def _shift(px, py, pz, p2, pw, mx, my, mz, inv_b2, iterations):
+    """One seed's mean shift over the points (px, py, pz) with |x|^2 p2 and weights pw, from
+    (mx, my, mz): the mode and its density. The sums over the points run a few points
+    at a time (reordered, `_jit_sums`), the kernel by `exp_nonpositive`: the modes move
+    by float rounding from those of `math.exp` and sums in order."""
+    total = 0.0
+    for it in range(iterations + 1):
+        # |m - x|^2 = |m|^2 + |x|^2 - 2 m.x, as the reference's matrix products
+        m2 = mx * mx + my * my + mz * mz
+        total = 0.0
+        sx = sy = sz = 0.0
+        for i in range(px.shape[0]):
+            d2 = m2 + p2[i] - 2.0 * (mx * px[i] + my * py[i] + mz * pz[i])
+            kw = pw[i] * exp_nonpositive(-max(d2, 0.0) * inv_b2)
+            total += kw
+            sx += kw * px[i]
+            sy += kw * py[i]
+            sz += kw * pz[i]
+        if it == iterations:
+            break
+        if total > 0:
+            d = max(total, 1e-300)
+            mx, my, mz = sx / d, sy / d, sz / d
+    return mx, my, mz, total
 
 
 @_jit
@@ -208,27 +283,10 @@ def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, m
                     best = c
             m[s] = cand[best]
         inv_b2 = 1.0 / bandwidth[j] ** 2
+        px, py, pz = pp[:, 0].copy(), pp[:, 1].copy(), pp[:, 2].copy()
         for s in range(seeds):
-            mx, my, mz = m[s, 0], m[s, 1], m[s, 2]
-            for it in range(iterations + 1):
-                # |m - x|^2 = |m|^2 + |x|^2 - 2 m.x, as the reference's matrix products
-                m2 = mx * mx + my * my + mz * mz
-                total = 0.0
-                sx = sy = sz = 0.0
-                for i in range(m_count):
-                    d2 = m2 + p2[i] - 2.0 * (mx * pp[i, 0] + my * pp[i, 1] + mz * pp[i, 2])
-                    kw = pw[i] * math.exp(-max(d2, 0.0) * inv_b2)
-                    total += kw
-                    sx += kw * pp[i, 0]
-                    sy += kw * pp[i, 1]
-                    sz += kw * pp[i, 2]
-                if it == iterations:
-                    break
-                if total > 0:
-                    d = max(total, 1e-300)
-                    mx, my, mz = sx / d, sy / d, sz / d
-            modes[j, s, 0], modes[j, s, 1], modes[j, s, 2] = mx, my, mz
-            dens[j, s] = total
+            modes[j, s, 0], modes[j, s, 1], modes[j, s, 2], dens[j, s] = _shift(
+                px, py, pz, p2, pw, m[s, 0], m[s, 1], m[s, 2], inv_b2, iterations)
     return modes, dens
 
 
