@@ -80,15 +80,16 @@ class Tracker:
                  reference: bool = False):
         """budget_ms > 0: the tracker keeps each frame near that many milliseconds by
         classifying fewer pixels and running fewer mean-shift seeds while it runs over
-        (`budget.FrameBudget`). reference: the numpy forest walk and mean shift
-        (`Forest.predict_reference`, `proposals.mean_shift`) instead of the compiled ones,
+        (`budget.FrameBudget`). reference: the numpy forest walk, mean shift and
+        segmentation passes (`Forest.predict_reference`, `proposals.mean_shift`,
+        `Segmenter(reference=True)`) instead of the compiled ones,
         the same results more slowly; otherwise the compiled code is made ready here, so
         that the first frame does not wait for it."""
         self.input_intrinsics = intrinsics
         self.halve = intrinsics.width >= 640
         self.intrinsics = half_intrinsics(intrinsics) if self.halve else intrinsics
         self.model = model if model is not None else TrackerModel.load()
-        self.segmenter = segmenter or Segmenter(self.intrinsics)
+        self.segmenter = segmenter or Segmenter(self.intrinsics, reference=reference)
         self.fit = SkeletonFit(self.intrinsics)
         params = smoothing_parameters(smoothing)
         self.filter = JointFilter(params) if params is not None else None

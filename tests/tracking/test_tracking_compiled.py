@@ -1,6 +1,7 @@
-"""The compiled forest walk and mean shift against the numpy implementation they replaced
-(kept as the reference, `reference=True`): the same probabilities bit for bit, the same
-modes to float rounding, and the same skeletons, on real Kinect depth and on renders."""
+"""The compiled forest walk, mean shift and segmentation passes against the numpy
+implementation they replaced (kept as the reference, `reference=True`): the same
+probabilities and player images bit for bit, the same modes to float rounding, and the same
+skeletons, on real Kinect depth and on renders."""
 
 import numpy as np
 import pytest
@@ -12,6 +13,9 @@ from kiosk_mocap.tracking import compiled
 from kiosk_mocap.tracking.features import person_depth
 from kiosk_mocap.tracking.model import TrackerModel
 from kiosk_mocap.tracking.proposals import mean_shift
+from kiosk_mocap.tracking.segmentation import Segmenter
+from kiosk_mocap.tracking.segmentation.regions import cuts
+from kiosk_mocap.tracking.segmentation.config import SegmenterConfig
 from kiosk_mocap.tracking.tracker import Tracker
 
 from realdata import DATA, full_set
@@ -80,6 +84,36 @@ def test_mean_shift_equals_the_numpy_one_with_ties_and_rows_of_every_size():
         np.testing.assert_allclose(ma, mb, rtol=0, atol=1e-9)
         np.testing.assert_allclose(da, db, rtol=1e-9)
         assert np.isnan(ma[3]).all() and (da[3] == 0).all()
+
+
+def test_segmenter_gives_the_reference_player_images(model):
+    depth, intr = utd("a10_s1_t1")
+    seq = build_sequence(Motion.load(CLIP), StageOptions(distance=2.5, body=12, seed=3,
+                                                         width=320))
+    renders = [seq.frame(k).mm for k in range(0, 45, 3)]
+    # real depth with the background removed (someone there from the first frame), then
+    # a render of a room with a floor
+    for intrinsics, frames in ((intr, list(depth[:30])), (seq.camera.intrinsics, renders)):
+        fast, ref = Segmenter(intrinsics), Segmenter(intrinsics, reference=True)
+        tracked = 0
+        for frame in frames:
+            a, b = fast.update(frame), ref.update(frame)
+            np.testing.assert_array_equal(a.players, b.players)
+            assert a.tracked == b.tracked and a.people == b.people
+            tracked += a.tracked > 0
+        assert tracked > len(frames) // 2
+
+
+def test_depth_jump_cuts_equal_the_numpy_ones_on_every_kind_of_reading():
+    rng = np.random.default_rng(2)
+    depth = rng.integers(400, 4500, (40, 50)).astype(np.uint16)
+    depth[rng.uniform(size=depth.shape) < 0.2] = 0                  # no reading
+    depth[:5, :5] = 40000                                           # wraps as int16
+    for div in (32, 20):
+        c = SegmenterConfig(jump_div=div)
+        for a, b in zip(cuts(depth, c), cuts(depth, c, reference=True)):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
 
 
 def _same_skeletons(fast, ref):

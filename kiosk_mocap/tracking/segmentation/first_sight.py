@@ -29,13 +29,14 @@ _FOUR = ((0, 1), (0, -1), (1, 0), (-1, 0))
 
 
 def standing_out(depth_mm: np.ndarray, floor_limit: np.ndarray, intrinsics: DepthIntrinsics,
-                 config: SegmenterConfig) -> np.ndarray:
+                 config: SegmenterConfig, reference: bool = False) -> np.ndarray:
     """(H, W) int32: the person-sized groups of regions that stand out in front of their
-    surroundings (see the module's docstring), labelled 1, 2, ...; 0 elsewhere."""
+    surroundings (see the module's docstring), labelled 1, 2, ...; 0 elsewhere. reference:
+    the numpy cuts and region rows, not the compiled ones (`Segmenter`)."""
     c = config
     h, w = depth_mm.shape
     readable = (depth_mm > 0) & (depth_mm <= floor_limit)
-    depth, threshold, cut = cuts(depth_mm, c)
+    depth, threshold, cut = cuts(depth_mm, c, reference)
     labels, count = ndimage.label(readable & ~cut)
     if count == 0:
         return np.zeros((h, w), dtype=np.int32)
@@ -46,7 +47,7 @@ def standing_out(depth_mm: np.ndarray, floor_limit: np.ndarray, intrinsics: Dept
                                          depth.ravel(), threshold.ravel(), (h, w))
     index = np.flatnonzero(label_flat)
     regions = RegionStats(label_flat[index], index, depth_mm.ravel()[index], count,
-                          (slice(0, h), slice(0, w)), w, h, intrinsics)
+                          (slice(0, h), slice(0, w)), w, h, intrinsics, reference)
     free, attached = _outline(labels, depth, threshold, readable, count)
     fits = (regions.surface_m2 <= c.grow_max_m2) & (regions.height_m <= c.grow_max_height_m) & \
         (free >= c.first_sight_free * np.maximum(free + attached, 1)) & (free + attached > 0)

@@ -110,7 +110,8 @@ class Grow:
         region_flat = np.where(relevant[free.labels], free.labels, 0).ravel()
         index = np.flatnonzero(region_flat)
         regions = RegionStats(region_flat[index], index, free.depth_mm.ravel()[index], free.count,
-                              window, free.labels.shape[1], self.shape[0], self.intrinsics)
+                              window, free.labels.shape[1], self.shape[0], self.intrinsics,
+                              self.reference)
         person_sized = relevant & (regions.surface_m2 <= self.config.grow_max_m2) & \
             (regions.height_m <= self.config.grow_max_height_m)
         person_sized[0] = False
@@ -170,7 +171,7 @@ class Grow:
                       ) -> _FreeRegions | None:
         window_depth = depth_mm[window]
         window_players = players[window]
-        depth, threshold, cut = cuts(window_depth, self.config)
+        depth, threshold, cut = cuts(window_depth, self.config, self.reference)
         free = (window_depth > 0) & (window_players == 0)
         if self.floor is not None:
             free &= window_depth <= self._floor_limit[window]

@@ -39,7 +39,7 @@ class People:
         image_rows, image_columns = self.shape
         box_candidates = candidates[box]
         box_depth = depth_mm[box]
-        depth, threshold, cut = cuts(box_depth, c)
+        depth, threshold, cut = cuts(box_depth, c, self.reference)
         labels, count = ndimage.label(box_candidates & ~cut)
         if count == 0:
             return
@@ -51,7 +51,7 @@ class People:
                                              threshold.ravel(), box_depth.shape)
         index = np.flatnonzero(label_flat)
         regions = RegionStats(label_flat[index], index, box_depth.ravel()[index], count, box,
-                              box_depth.shape[1], image_rows, self.intrinsics)
+                              box_depth.shape[1], image_rows, self.intrinsics, self.reference)
         region = regions.region
         mean_mm, mean_m, area = regions.mean_mm, regions.mean_m, regions.flat_area_m2
         touches = (regions.top <= 0) | (regions.bottom >= image_rows - 1)

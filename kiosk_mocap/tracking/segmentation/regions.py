@@ -20,11 +20,16 @@ NO_READING = np.int16(20000)   # stands for "no reading" in the continuity test:
 _FOUR = ((1, 0), (-1, 0), (0, 1), (0, -1))
 
 
-def cuts(depth_mm: np.ndarray, config: SegmenterConfig
+def cuts(depth_mm: np.ndarray, config: SegmenterConfig, reference: bool = False
          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(depth as int16 with no reading = far, the continuity threshold per pixel (int16 mm),
-    the pixels on the far side of a jump to a 4-neighbour), all the shape of `depth_mm`."""
+    the pixels on the far side of a jump to a 4-neighbour), all the shape of `depth_mm`.
+    In one compiled pass (`compiled.jumps`), or with `reference` in numpy."""
     c = config
+    if not reference:
+        from .compiled import jumps
+        return jumps(np.ascontiguousarray(depth_mm, dtype=np.uint16), c.jump_mm, c.jump_div,
+                     NO_READING)
     h, w = depth_mm.shape
     depth = np.where(depth_mm > 0, depth_mm.astype(np.int16), NO_READING)
     threshold = (depth >> 5) + np.int16(c.jump_mm) if c.jump_div == 32 else \
@@ -75,12 +80,13 @@ class RegionStats:
     `region` (m,) is each pixel's label, `index` (m,) its flat index in a box of the image
     (`box` a pair of slices, `width` its columns), `depth_mm` (m,) its reading. Rows and
     columns are the image's. Statistics other than count, mean depth and rows are computed
-    when first asked for.
+    when first asked for; the rows' extents in compiled code (`compiled.row_extents`), or
+    with `reference` in numpy.
     """
 
     def __init__(self, region: np.ndarray, index: np.ndarray, depth_mm: np.ndarray,
                  count: int, box: tuple[slice, slice], width: int, image_rows: int,
-                 intrinsics: DepthIntrinsics):
+                 intrinsics: DepthIntrinsics, reference: bool = False):
         self.region = region
         self.index = index
         self.depth = depth_mm.astype(np.float64)      # mm, per pixel
@@ -92,10 +98,16 @@ class RegionStats:
         self.mean_mm = np.bincount(region, weights=self.depth, minlength=self.bins) / \
             np.maximum(self.count, 1)
         self.rows = index // width + box[0].start       # per pixel
-        self.top = np.full(self.bins, image_rows, dtype=np.int64)
-        self.bottom = np.full(self.bins, -1, dtype=np.int64)
-        np.minimum.at(self.top, region, self.rows)
-        np.maximum.at(self.bottom, region, self.rows)
+        if reference:
+            self.top = np.full(self.bins, image_rows, dtype=np.int64)
+            self.bottom = np.full(self.bins, -1, dtype=np.int64)
+            np.minimum.at(self.top, region, self.rows)
+            np.maximum.at(self.bottom, region, self.rows)
+        else:
+            from .compiled import row_extents
+            self.top, self.bottom = row_extents(np.ascontiguousarray(region, np.int64),
+                                                np.ascontiguousarray(self.rows, np.int64),
+                                                self.bins, image_rows)
 
     @cached_property
     def columns(self) -> np.ndarray:

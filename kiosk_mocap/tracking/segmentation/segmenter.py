@@ -19,8 +19,15 @@ class Segmenter(People, Grow, Tracks):
     """Background model, floor, people and their indices, one frame at a time."""
 
     def __init__(self, intrinsics: DepthIntrinsics, config: SegmenterConfig | None = None,
-                 floor: FloorPlane | None = None):
+                 floor: FloorPlane | None = None, reference: bool = False):
+        """reference: the per-pixel passes in numpy, not compiled (`compiled`): the same
+        results more slowly; otherwise the compiled code is made ready here, so that the
+        first frame does not wait for it."""
         self.intrinsics = intrinsics
+        self.reference = reference
+        if not reference:
+            from .compiled import warm_up
+            warm_up()
         self.config = config or SegmenterConfig()
         self.shape = (intrinsics.height, intrinsics.width)
         self.frame = -1
@@ -111,7 +118,8 @@ class Segmenter(People, Grow, Tracks):
             floor = fit_floor(depth_mm, self.intrinsics)
             if floor is not None:
                 self._set_floor(floor)
-        islands = standing_out(depth_mm, self._floor_limit, self.intrinsics, self.config)
+        islands = standing_out(depth_mm, self._floor_limit, self.intrinsics, self.config,
+                               self.reference)
         self._islands = Islands(islands, depth_mm, self.intrinsics, self.config,
                                 self.floor is not None)
         self._read_at_start = depth_mm > 0

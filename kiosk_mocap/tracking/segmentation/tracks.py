@@ -57,6 +57,26 @@ class Segmentation:
 
 
 
+def _player_sums(depth_mm: np.ndarray, players: np.ndarray, r0: int, r1: int, c0: int, c1: int,
+                 i) -> tuple:
+    """`compiled.player_sums` in numpy, with the surface (`surface_m2`) in place of the
+    sum of squares."""
+    H, W = players.shape
+    K = MAX_PLAYERS + 1
+    sub = np.flatnonzero(players[r0:r1, c0:c1])
+    flat = (sub // (c1 - c0) + r0) * W + sub % (c1 - c0) + c0
+    owner = players.ravel()[flat].astype(np.intp)
+    depth = depth_mm.ravel()[flat].astype(np.float64)
+    count = np.bincount(owner, minlength=K)
+    depth_sum = np.bincount(owner, weights=depth, minlength=K)
+    surface = surface_m2(owner, depth, K, i)
+    column_sum = np.bincount(owner, weights=flat % W, minlength=K)
+    row_sum = np.bincount(owner, weights=flat // W, minlength=K)
+    in_row = np.bincount(owner * H + flat // W, minlength=K * H).reshape(K, H) > 0
+    in_col = np.bincount(owner * W + flat % W, minlength=K * W).reshape(K, W) > 0
+    return count, depth_sum, surface, column_sum, row_sum, in_row, in_col
+
+
 class Tracks:
     """The Segmenter's per-player statistics and choice of the tracked player (a mixin: it
     uses the segmenter's shape, intrinsics, config, frame, players and tracked)."""
@@ -69,23 +89,18 @@ class Tracks:
         r1 = max(b[0].stop for b in boxes)
         c0 = min(b[1].start for b in boxes)
         c1 = max(b[1].stop for b in boxes)
-        sub = np.flatnonzero(players[r0:r1, c0:c1])
-        flat = (sub // (c1 - c0) + r0) * self.shape[1] + sub % (c1 - c0) + c0
-        if flat.size == 0:
-            return {}
         i = self.intrinsics
-        W = self.shape[1]
-        owner = players.ravel()[flat].astype(np.intp)
-        depth = depth_mm.ravel()[flat].astype(np.float64)
         K = MAX_PLAYERS + 1
-        count = np.bincount(owner, minlength=K)
-        depth_sum = np.bincount(owner, weights=depth, minlength=K)
-        surface = surface_m2(owner, depth, K, i)
-        column_sum = np.bincount(owner, weights=flat % W, minlength=K)
-        row_sum = np.bincount(owner, weights=flat // W, minlength=K)
-        H = self.shape[0]
-        in_row = np.bincount(owner * H + flat // W, minlength=K * H).reshape(K, H) > 0
-        in_col = np.bincount(owner * W + flat % W, minlength=K * W).reshape(K, W) > 0
+        if self.reference:
+            count, depth_sum, surface, column_sum, row_sum, in_row, in_col = \
+                _player_sums(depth_mm, players, r0, r1, c0, c1, i)
+        else:
+            from .compiled import player_sums
+            count, depth_sum, square_sum, column_sum, row_sum, in_row, in_col = player_sums(
+                np.ascontiguousarray(players), np.ascontiguousarray(depth_mm), r0, r1, c0, c1, K)
+            surface = square_sum * 1e-6 / (i.fx * i.fy)            # as `surface_m2`
+        if not count.any():
+            return {}
         visible = {}
         for p in np.flatnonzero(count):
             player = self.players[int(p)]
