@@ -291,6 +291,33 @@ def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, m
 
 
 @_jit
+def part_weights(pooled, left, right, area, min_prob):
+    """The mean shift's weights as `proposals.propose` makes them in numpy: (J + P, N) the
+    pooled probabilities (N, J) times each point's area where they reach min_prob (0
+    elsewhere), then for each pair the left (N, P) and right parts' together; and the
+    pairs' left and right weights (P, N) apart. float32 sums and comparisons as numpy's
+    (min_prob of the probabilities' type), products in float64."""
+    n, j_count = pooled.shape
+    p_count = left.shape[1]
+    every = np.empty((j_count + p_count, n))
+    wl = np.empty((p_count, n))
+    wr = np.empty((p_count, n))
+    for i in range(n):
+        a = area[i]
+        for k in range(j_count):
+            v = pooled[i, k]
+            every[k, i] = np.float64(v) * a if v >= min_prob else 0.0
+        for k in range(p_count):
+            lv, rv = left[i, k], right[i, k]
+            if lv + rv >= min_prob:
+                wl[k, i], wr[k, i] = np.float64(lv) * a, np.float64(rv) * a
+            else:
+                wl[k, i], wr[k, i] = 0.0, 0.0
+            every[j_count + k, i] = wl[k, i] + wr[k, i]
+    return every, wl, wr
+
+
+@_jit
 def support(points, weights, modes, radius):
     """(J, K): for each mode (J, K, 3) the sum of its row of weights (J, N) over the points
     (N, 3) within radius (J,) of it, as `proposals.support`; 0 for a mode with a nan."""
@@ -312,7 +339,7 @@ def support(points, weights, modes, radius):
 
 
 def warm_up() -> None:
-    """Compile both kernels (or load them from numba's cache) on a tiny input, so the first
+    """Compile the kernels (or load them from numba's cache) on a tiny input, so the first
     real frame does not pay it."""
     one = np.zeros(1, np.int64)
     table = np.array([[0, -1, 0, -1]], np.int32)            # one tree, one leaf
@@ -322,3 +349,5 @@ def warm_up() -> None:
                          np.ones((1, 2), np.float32), np.float32(10.0))
     mean_shift_rows(np.zeros((1, 3)), np.ones((1, 1)), np.ones(1), 2, 1, np.zeros(1), 48)
     support(np.zeros((1, 3)), np.ones((1, 1)), np.zeros((1, 1, 3)), np.ones(1))
+    part = np.zeros((1, 1), np.float32)
+    part_weights(part, part, part, np.ones(1), np.float32(0.5))

@@ -49,12 +49,25 @@ joint was Tracked, so the joint keeps its place from the previous frame instead 
 
 from __future__ import annotations
 
+import math
+import statistics
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..sensor.depth import DepthIntrinsics
 from ..skeleton import JOINT_COUNT, JOINT_NAMES, MIRROR, PARENTS, TrackingState
+
+# The states as plain ints for the comparisons of every frame: numpy compares its scalars
+# and arrays with an IntEnum member many times more slowly than with an int.
+_TRACKED, _NOT_TRACKED = int(TrackingState.TRACKED), int(TrackingState.NOT_TRACKED)
+
+
+def _length(v: np.ndarray) -> float:
+    """|v| of a 3-vector, as `np.linalg.norm` works it out (sqrt of v.v), without its
+    overhead."""
+    return math.sqrt(v.dot(v))
+
 
 # The hips have no body part of their own: they are placed between the lower torso's and the
 # thigh's parts (`proposals.BOUNDARY`; their height then from HipCenter, `HIP_DROP`), often
@@ -245,13 +258,13 @@ class SkeletonFit:
         c = self.config
         for j in range(1, JOINT_COUNT):
             p = PARENTS[j]
-            if states[j] != TrackingState.TRACKED or states[p] != TrackingState.TRACKED:
+            if states[j] != _TRACKED or states[p] != _TRACKED:
                 continue
-            d = float(np.linalg.norm(pos[j] - pos[p]))
+            d = _length(pos[j] - pos[p])
             s = self._samples[j]
             if len(s) < c.learn_frames:
                 s.append(d)
-                self.lengths[j] = float(np.median(s))
+                self.lengths[j] = statistics.median(s)      # as np.median
             elif abs(d - self.lengths[j]) <= 0.25 * self.lengths[j]:
                 self.lengths[j] += c.follow * (d - self.lengths[j])
 
@@ -339,7 +352,7 @@ class SkeletonFit:
         """The torso joints' heights along `up` in a whole frame (nan where not Tracked)."""
         if up is None or head_cut:
             return
-        tracked = states[_TORSO] == TrackingState.TRACKED
+        tracked = states[_TORSO] == _TRACKED
         self._heights = (self._heights + [np.where(tracked, pos[_TORSO] @ up, np.nan)]
                          )[-self.config.height_frames:]
 
@@ -367,7 +380,7 @@ class SkeletonFit:
         good = have & (conf >= c.min_confidence_m2)
         jumped_from_tracked = np.zeros(JOINT_COUNT, bool)
         if prev is not None:
-            was = self.previous_states == TrackingState.TRACKED
+            was = self.previous_states == _TRACKED
             step = np.linalg.norm(prop - prev, axis=1)
             jumped_from_tracked = (step > c.max_step_m) & was
             good &= ~((step > c.track_step_m) & was)
@@ -389,13 +402,13 @@ class SkeletonFit:
                 elif prior[j]:
                     pos[j], states[j] = prev[j], TrackingState.INFERRED
                 continue
-            if states[p] == TrackingState.NOT_TRACKED:
+            if states[p] == _NOT_TRACKED:
                 if have[j]:
                     pos[j], states[j] = prop[j], TrackingState.INFERRED
                 continue
             length = self.lengths[j]
             if good[j]:
-                d = np.linalg.norm(prop[j] - pos[p])
+                d = _length(prop[j] - pos[p])
                 if not learned[j] or lo * length - c.length_slack_m <= d <= \
                         hi * length + c.length_slack_m:
                     pos[j], states[j] = prop[j], TrackingState.TRACKED
@@ -412,7 +425,7 @@ class SkeletonFit:
                 pos[j] = prop[j]
             elif prior[j] and prior[p]:
                 offset = prev[j] - prev[p]
-                n = np.linalg.norm(offset)
+                n = _length(offset)
                 if learned[j] and n > 1e-6:
                     offset = offset * (length / n)
                 pos[j] = pos[p] + offset
@@ -423,10 +436,10 @@ class SkeletonFit:
             states[j] = TrackingState.INFERRED
         states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
         states[self._no_room_for_legs(pos, lowest_row)] = TrackingState.NOT_TRACKED
-        pos[states == TrackingState.NOT_TRACKED] = np.nan
+        pos[states == _NOT_TRACKED] = np.nan
         self._learn(pos, states)
         self._note_heights(pos, states, up, head_cut)
-        self.stale = np.where(states == TrackingState.TRACKED, 0, self.stale + 1)
+        self.stale = np.where(states == _TRACKED, 0, self.stale + 1)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
         return pos, self._reported(states, prop, conf, pos)

@@ -24,6 +24,7 @@ from the torso's shape (`side_axis`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -35,6 +36,19 @@ DEFAULT_BANDWIDTH = np.array([0.10 if n in ("HipCenter", "Spine", "ShoulderCente
                               0.08 if n == "Head" else 0.06 for n in JOINT_NAMES])
 
 
+def _constant(build):
+    """`build` worked out once per number of classes, read-only (every frame needs it)."""
+    @lru_cache(maxsize=None)
+    def cached(classes: int = PART_COUNT + 1):
+        out = build(classes)
+        for a in out if isinstance(out, tuple) else (out,):
+            a.flags.writeable = False
+        return out
+    cached.__doc__ = build.__doc__
+    return cached
+
+
+@_constant
 def pooling_matrix(classes: int = PART_COUNT + 1) -> np.ndarray:
     """(classes, 20): column j sums the probabilities of joint j's parts."""
     m = np.zeros((classes, JOINT_COUNT), np.float32)
@@ -237,6 +251,7 @@ PAIR_RIGHT = np.array([JOINT_NAMES.index(JOINT_NAMES[j].replace("Left", "Right")
 PAIR_SEPARATION_M = 0.12     # two modes nearer than this are one limb
 
 
+@_constant
 def _pair_matrices(classes: int) -> tuple[np.ndarray, np.ndarray]:
     """(classes, P) each: the left parts and the right parts of every pair."""
     left = np.zeros((classes, len(PAIRS)), np.float32)
@@ -341,6 +356,7 @@ def pelvis_width(points: np.ndarray, probs: np.ndarray, side: np.ndarray, centre
     return float(hi - lo)
 
 
+@_constant
 def _boundary_matrix(classes: int) -> np.ndarray:
     """(classes, 2B): columns 2b and 2b+1 sum the two groups of boundary joint b."""
     m = np.zeros((classes, 2 * len(BOUNDARY)), np.float32)
@@ -368,18 +384,26 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     pooled = np.concatenate([pooled, probs @ _boundary_matrix(probs.shape[1])], axis=1)
     z = points[:, 2]
     area = (z / focal * pixel_step) ** 2                       # m^2 each point stands for
-    use = pooled >= min_prob
-    w = np.where(use, pooled * area[:, None], 0.0).T           # (20 + 2B, N): P * z^2 (scaled)
+    rows = pooled.shape[1]
+    if reference:
+        use = pooled >= min_prob
+        w = np.where(use, pooled * area[:, None], 0.0).T       # (20 + 2B, N): P * z^2 (scaled)
+        pw, wl, wr = pair_weights(probs, area, min_prob)
+        every = np.concatenate([w, pw])
+    else:
+        # the same weights in one pass, each row contiguous (`compiled.part_weights`)
+        from .compiled import part_weights
+        lm, rm = _pair_matrices(probs.shape[1])
+        every, wl, wr = part_weights(pooled, probs @ lm, probs @ rm, area,
+                                     pooled.dtype.type(min_prob))   # compared as numpy does
+        w = every[:rows]
     bw = np.concatenate([bandwidth, np.repeat(bandwidth[_BOUNDARY_JOINTS], 2)])
-    pw, wl, wr = pair_weights(probs, area, min_prob)
     pair_bw = 0.5 * (bandwidth[PAIRS] + bandwidth[PAIR_RIGHT])
     # one mean shift for the joints, the boundary parts and the pairs
-    share = np.concatenate([np.zeros(len(w)), np.ones(len(pw))])   # pairs: seeds on both limbs
-    seed_modes, seed_dens = mean_shift(points, np.concatenate([w, pw]),
-                                       np.concatenate([bw, pair_bw]), seeds=seeds,
-                                       every_seed=True, seed_share=share,
+    share = np.concatenate([np.zeros(rows), np.ones(len(PAIRS))])   # pairs: seeds on both
+    seed_modes, seed_dens = mean_shift(points, every, np.concatenate([bw, pair_bw]),
+                                       seeds=seeds, every_seed=True, seed_share=share,
                                        reference=reference)
-    rows = len(w)
     best = np.argmax(seed_dens[:rows], axis=1)
     all_modes = seed_modes[np.arange(rows), best]
     modes = all_modes[:JOINT_COUNT].copy()

@@ -150,5 +150,6 @@ def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     assert _same_skeletons(fast, ref) > 0
     # the frames ran the kernels `warm_up` compiled: none was compiled (or loaded) anew in
     # a frame, which would stall it
-    for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support):
+    for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support,
+                   compiled.part_weights):
         assert len(kernel.signatures) == 1, kernel.signatures
