@@ -23,6 +23,7 @@ from the torso's shape (`side_axis`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -287,7 +288,8 @@ def pair_candidates(points: np.ndarray, seed_modes: np.ndarray, seed_dens: np.nd
     idx = np.arange(p_count)
     first = np.argmax(dens, axis=1)
     a = m[idx, first]                                          # (P, 3)
-    apart = np.linalg.norm(m - a[:, None, :], axis=2) > PAIR_SEPARATION_M
+    off = m - a[:, None, :]
+    apart = np.sqrt((off * off).sum(axis=2)) > PAIR_SEPARATION_M    # as np.linalg.norm
     second = np.argmax(np.where(apart, dens, -1.0), axis=1)
     has2 = apart[idx, second] & (dens[idx, second] > 0)
     b = np.where(has2[:, None], m[idx, second], np.nan)
@@ -324,7 +326,9 @@ def side_axis(points: np.ndarray, probs: np.ndarray, hip_center: np.ndarray,
     _, vec = np.linalg.eigh(c.T @ c)
     side = vec[:, -1]
     # chest (side x up) towards the sensor at the origin
-    return side if np.cross(side, up) @ -hip_center >= 0 else -side
+    chest = np.array([side[1] * up[2] - side[2] * up[1], side[2] * up[0] - side[0] * up[2],
+                      side[0] * up[1] - side[1] * up[0]])        # np.cross(side, up)
+    return side if chest @ -hip_center >= 0 else -side
 
 
 _LOWER_TORSO_PARTS = _labels("torso_left_lower", "torso_right_lower")
@@ -352,8 +356,24 @@ def pelvis_width(points: np.ndarray, probs: np.ndarray, side: np.ndarray, centre
     each = sides[lower].sum(axis=0)
     if each.min() < min_side_share * each.sum():
         return float("nan")
-    lo, hi = np.quantile(points[lower] @ side, [0.1, 0.9])
+    lo, hi = quantiles(points[lower] @ side, (0.1, 0.9))
     return float(hi - lo)
+
+
+def quantiles(values: np.ndarray, qs: tuple[float, ...]) -> list[float]:
+    """`np.quantile(values, qs)` (its linear method, finite values) in its arithmetic, the
+    same numbers, from one sort: np.quantile costs ~100 times the sort of a few hundred."""
+    v = np.sort(values)
+    n = len(v)
+    out = []
+    for q in qs:
+        at = (n - 1) * q
+        below = min(math.floor(at), n - 1)
+        a, b = float(v[below]), float(v[min(below + 1, n - 1)])
+        t = at - below
+        # numpy's lerp: from the nearer end
+        out.append(b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t)
+    return out
 
 
 @_constant

@@ -31,7 +31,7 @@ from .features import BACKGROUND_M, person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
 from .prior import predict, skeleton_prior
-from .proposals import PAIR_RIGHT, PAIRS, propose
+from .proposals import PAIR_RIGHT, PAIRS, propose, quantiles
 from .segmentation import Segmenter
 from .smoothing import PRESETS, JointFilter, SmoothParameters
 
@@ -137,8 +137,8 @@ class Tracker:
         push = self.model.push_m.copy()
         ref = self.model.pelvis_width_m
         if np.isfinite(ref) and len(self._pelvis_widths) >= self.min_width_frames:
-            push[SCALED_PUSH] *= float(np.quantile(self._pelvis_widths,
-                                                   self.width_quantile)) / ref
+            width, = quantiles(np.asarray(self._pelvis_widths), (self.width_quantile,))
+            push[SCALED_PUSH] *= width / ref
         return push
 
     def _note_pelvis_width(self, width: float, top_cut_m: float) -> None:

@@ -6,7 +6,7 @@ import pytest
 from kiosk_mocap.body.parts import JOINT_PART_LABELS, PART
 from kiosk_mocap.skeleton import JOINT_INDEX
 from kiosk_mocap.tracking.proposals import (PAIRS, mean_shift, pelvis_width, pooling_matrix,
-                                           propose, side_axis)
+                                           propose, quantiles, side_axis)
 
 
 def _blob(rng, centre, n, sigma=0.02):
@@ -187,3 +187,12 @@ def test_pelvis_width_across_the_body_at_every_heading(yaw):
     one_side[:260, PART["torso_left_lower"]] = 0.0
     one_side[:260, PART["torso_right_lower"]] = 0.6
     assert np.isnan(pelvis_width(pts, one_side, left, centre))
+
+
+def test_quantiles_are_numpys_to_the_bit():
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 10, 11, 57, 300):
+        for _ in range(20):
+            v = rng.normal(0.3, 0.1, n)
+            qs = (0.1, 0.9, 0.0, 1.0, 0.5, rng.uniform())
+            assert quantiles(v, qs) == list(np.quantile(v, qs))
