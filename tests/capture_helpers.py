@@ -74,7 +74,8 @@ class Service:
         raise AssertionError(f"the service did not start streaming:\n{self.text()}")
 
     def text(self) -> str:
-        self._log_file.flush()
+        if not self._log_file.closed:
+            self._log_file.flush()
         return self.log.read_text(errors="replace")
 
     def signal(self, sig: int) -> None:

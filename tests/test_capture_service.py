@@ -133,7 +133,11 @@ def test_takes_and_delete(service):
     assert row["path"] == done["path"] and row["size_bytes"] > 0 and 0 < row["tracked_share"] <= 1
     listed = ctl(service.socket, "takes")
     assert done["id"] in listed.stdout
-    service.client.delete(done["id"])
+    deleted = ctl(service.socket, "delete", done["id"])
+    assert deleted.returncode == 0, deleted.stderr
+    # with the take, its queued jobs went (the service's queue: convert and report by default)
+    assert deleted.stdout.startswith(f"deleted {done['id']} ({done['path']}); ")
+    assert "queued jobs cancelled" in deleted.stdout, deleted.stdout
     assert not (service.spool / done["path"]).exists()
     assert done["id"] not in {t["id"] for t in service.client.takes()}
     with pytest.raises(ServiceError) as gone:

@@ -12,6 +12,9 @@ import sys
 
 import pytest
 
+from kiosk_mocap.capture.catalogue import delete_take, list_takes
+from kiosk_mocap.capture.protocol import ProtocolError
+from kiosk_mocap.capture.spool import Spool
 from kiosk_mocap.cli import main
 from kiosk_mocap.jobs import jobs_for_takes, take_finished
 from kiosk_mocap.jobs.plan import Jobs, new_take_jobs, plan, submit
@@ -264,6 +267,18 @@ def test_report_fill_and_interpolate_jobs(spool):
     assert joined_take.is_file()
     assert (spool / "outputs" / DAY / "T0001+T0002-slerp" / "T0001+T0002-slerp.humanik.bvh").is_file()
     assert main(["verify-outputs", str(spool / "outputs")]) == 0
+
+    # The service's take list shows the joined take after the first it joins, with its jobs,
+    # and deletes it by its id; nothing else that looks like one.
+    takes = Spool(spool)
+    rows = list_takes(takes, None)
+    assert [r["id"] for r in rows] == ["T0001", "T0001+T0002-slerp", "T0002"]
+    assert rows[1]["jobs"]["convert"] == "done" and rows[1]["frames"] > 0
+    for bad in ("T0001+T0002", "T0001+../T0002-slerp", "T1+T0002-slerp"):
+        with pytest.raises(ProtocolError, match="not a take id"):
+            delete_take(takes, bad, None)
+    assert delete_take(takes, "T0001+T0002-slerp", None)["path"] == f"takes/{DAY}/T0001+T0002-slerp.xml"
+    assert not joined_take.exists() and [r["id"] for r in list_takes(takes, None)] == ["T0001", "T0002"]
 
 
 def test_verify_outputs_finds_a_changed_a_missing_and_an_extra_file(spool, capsys):

@@ -8,14 +8,15 @@ from pathlib import Path
 
 from ..errors import KioskError
 from . import protocol as P
-from .spool import Spool, describe_take, parse_take_id
+from .spool import Spool, describe_take
 
 log = logging.getLogger("kiosk_mocap.capture")
 
 
 def list_takes(spool: Spool, recording: str | None, config=None) -> list[dict]:
-    """Every take, oldest first; `recording`: the id of the take being recorded."""
-    rows = [describe_take(spool, t) for t in spool.all_takes()]
+    """Every take, the joined ones each after the first take it joins; `recording`: the id of
+    the take being recorded."""
+    rows = [describe_take(spool, t) for t in spool.all_takes(joined=True)]
     jobs = _jobs_for_takes(config, spool.root)
     for row in rows:
         if row["id"] == recording:
@@ -26,13 +27,12 @@ def list_takes(spool: Spool, recording: str | None, config=None) -> list[dict]:
 
 def delete_take(spool: Spool, take_id: str, recording: str | None) -> dict:
     try:
-        parse_take_id(take_id)
+        take = spool.find(take_id)
     except KioskError as exc:
         raise P.ProtocolError(P.BAD_ARGS, exc.message) from None
     if take_id == recording:
         raise P.ProtocolError(P.TAKE_IN_USE, f"{take_id} is being recorded; stop or cancel it "
                                              "first")
-    take = spool.find(take_id)
     if take is None:
         raise P.ProtocolError(P.NO_SUCH_TAKE, f"there is no take {take_id} in {spool.takes}")
     spool.delete(take)

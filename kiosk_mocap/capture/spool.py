@@ -26,6 +26,8 @@ log = logging.getLogger("kiosk_mocap.capture")
 
 TAKES = "takes"
 ID_PATTERN = re.compile(r"T(\d{4,})")
+# what the queue's interpolate jobs make of two or more takes (jobs.kinds.joined_id)
+JOINED_PATTERN = re.compile(r"T(\d{4,})(?:\+T\d{4,})+-[a-z]+")
 DATE_PATTERN = re.compile(r"\d{4}-\d{2}-\d{2}")
 LAST_ID = ".last-id"
 LOCK = ".lock"
@@ -96,22 +98,26 @@ class Spool:
             self._lock_fd = None
 
     # -- ids and files -----------------------------------------------------------------------
-    def all_takes(self) -> list[TakeFiles]:
-        """Every take under the spool, oldest id first."""
+    def all_takes(self, joined: bool = False) -> list[TakeFiles]:
+        """Every take recorded under the spool, oldest id first; `joined`: with the takes
+        interpolate jobs made of them, each after the first take it joins."""
         found = []
         if not self.takes.is_dir():
             return found
+        patterns = (ID_PATTERN, JOINED_PATTERN) if joined else (ID_PATTERN,)
         for day in self.takes.iterdir():
             if not (day.is_dir() and DATE_PATTERN.fullmatch(day.name)):
                 continue
             for xml in day.glob("T*.xml"):
-                if ID_PATTERN.fullmatch(xml.stem):
+                if any(p.fullmatch(xml.stem) for p in patterns):
                     found.append(TakeFiles(xml.stem, day.name, xml))
-        found.sort(key=lambda t: parse_take_id(t.id))
+        found.sort(key=lambda t: (int(ID_PATTERN.match(t.id).group(1)), t.id))
         return found
 
     def find(self, take_id: str) -> TakeFiles | None:
-        parse_take_id(take_id)
+        """A recorded or joined take by its id."""
+        if not (isinstance(take_id, str) and JOINED_PATTERN.fullmatch(take_id)):
+            parse_take_id(take_id)
         for day in sorted(self.takes.glob("*/"), reverse=True):
             xml = day / f"{take_id}.xml"
             if xml.exists():

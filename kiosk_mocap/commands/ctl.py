@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
             _print(args, {"takes": takes}, _takes_text(takes))
         elif action == "delete":
             data = client.delete(args.id)
-            _print(args, data, f"deleted {data['id']} ({data['path']})")
+            _print(args, data, _deleted_text(data))
         elif action == "tilt":
             data = client.tilt(args.degrees)
             _print(args, data, f"tilting to {data['degrees']:g} degrees")
@@ -215,3 +215,14 @@ def _watch(args, client) -> int:
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _deleted_text(data: dict) -> str:
+    """What `delete` did: the take, and its jobs and published outputs when the queue is there."""
+    text = f"deleted {data['id']} ({data['path']})"
+    if "cancelled" in data:
+        jobs = len(data["cancelled"])
+        text += f"; {jobs} queued job{'s' * (jobs != 1)} cancelled"
+        text += f"; removed outputs/{', outputs/'.join(data['removed'])}" if data["removed"] \
+            else "; it had no published outputs"
+    return text
