@@ -237,20 +237,55 @@ def _shift(px, py, pz, p2, pw, mx, my, mz, inv_b2, iterations):
 
 
 @_jit
+def _heaviest_first(keys, order, scratch):
+    """Sort `order` (indices into keys) so that keys fall, equal keys in the order they
+    came: numpy's stable argsort of -keys, by bottom-up merges (plain loops, which
+    numba compiles in a fraction of the time its own sorts take)."""
+    n = order.shape[0]
+    width = 1
+    into_scratch = True               # the merges go order -> scratch -> order ...
+    while width < n:
+        src, dst = (order, scratch) if into_scratch else (scratch, order)
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            a, b = lo, mid
+            for k in range(lo, hi):
+                if b >= hi or (a < mid and keys[src[a]] >= keys[src[b]]):
+                    dst[k] = src[a]
+                    a += 1
+                else:
+                    dst[k] = src[b]
+                    b += 1
+        into_scratch = not into_scratch
+        width *= 2
+    if not into_scratch:              # the last merge went into scratch
+        for k in range(n):
+            order[k] = scratch[k]
+
+
+@_jit
 def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, most):
     """Every row's modes (J, K, 3) and densities (J, K) from K seeds, as
     `proposals._mean_shift_rows` and its batches (`proposals.mean_shift` says how the seeds
     are chosen; `seed_candidates` which). Rows of no weight come out nan with density 0."""
     j_count, n = weights.shape
-    modes = np.full((j_count, seeds, 3), np.nan)
+    modes = np.empty((j_count, seeds, 3))
     dens = np.zeros((j_count, seeds))
     counts = np.zeros(j_count, np.int64)
     for j in range(j_count):
+        for s in range(seeds):
+            modes[j, s, 0] = modes[j, s, 1] = modes[j, s, 2] = np.nan
         for i in range(n):
             if weights[j, i] > 0:
                 counts[j] += 1
     spread = seed_candidates(counts, seed_share, most)
     order = np.empty(n, np.int64)
+    scratch = np.empty(n, np.int64)
+    pw, p2 = np.empty(n), np.empty(n)
+    px, py, pz = np.empty(n), np.empty(n), np.empty(n)
+    cand = np.empty((most, 3))
+    far = np.empty(most)
+    m = np.empty((seeds, 3))
     for j in range(j_count):
         m_count = 0
         for i in range(n):
@@ -259,19 +294,21 @@ def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, m
                 m_count += 1
         if m_count == 0:
             continue
-        # heaviest first, ties in index order (a stable sort of the negated weights)
-        idx = order[:m_count][np.argsort(-weights[j, order[:m_count]], kind="mergesort")]
-        pw = weights[j, idx]
-        pp = points[idx]
-        p2 = (pp * pp).sum(axis=1)
+        # heaviest first, ties in index order
+        _heaviest_first(weights[j], order[:m_count], scratch[:m_count])
+        for i in range(m_count):
+            o = order[i]
+            pw[i] = weights[j, o]
+            px[i], py[i], pz[i] = points[o, 0], points[o, 1], points[o, 2]
+            p2[i] = px[i] * px[i] + py[i] * py[i] + pz[i] * pz[i]
         # seeds: the heaviest candidate, then greedily the farthest from those so far
         top = 0
         while top < most and spread[j, top] >= 0:
+            k = spread[j, top]
+            cand[top, 0], cand[top, 1], cand[top, 2] = px[k], py[k], pz[k]
+            far[top] = np.inf
             top += 1
-        cand = pp[spread[j, :top]]
-        far = np.full(top, np.inf)
-        m = np.empty((seeds, 3))
-        m[0] = cand[0]
+        m[0, 0], m[0, 1], m[0, 2] = cand[0, 0], cand[0, 1], cand[0, 2]
         for s in range(1, seeds):
             best = 0
             for c in range(top):
@@ -281,12 +318,12 @@ def mean_shift_rows(points, weights, bandwidth, seeds, iterations, seed_share, m
                     far[c] = d
                 if far[c] > far[best]:
                     best = c
-            m[s] = cand[best]
+            m[s, 0], m[s, 1], m[s, 2] = cand[best, 0], cand[best, 1], cand[best, 2]
         inv_b2 = 1.0 / bandwidth[j] ** 2
-        px, py, pz = pp[:, 0].copy(), pp[:, 1].copy(), pp[:, 2].copy()
         for s in range(seeds):
             modes[j, s, 0], modes[j, s, 1], modes[j, s, 2], dens[j, s] = _shift(
-                px, py, pz, p2, pw, m[s, 0], m[s, 1], m[s, 2], inv_b2, iterations)
+                px[:m_count], py[:m_count], pz[:m_count], p2[:m_count], pw[:m_count],
+                m[s, 0], m[s, 1], m[s, 2], inv_b2, iterations)
     return modes, dens
 
 
