@@ -43,6 +43,9 @@ from .widgets.status import StatusPanel
 from .widgets.takes import TakeList
 
 TAKES_EVERY_S = 2.0              # the take list (and its jobs) is asked for this often
+# ... and the queue whether a worker runs, less often: that reads the queue's database, which
+# costs the app more than the take list does (and a worker comes or goes seldom).
+WORKERS_EVERY_S = 10.0
 DONE_SHOWN_S = 8.0               # kiosk: "done: your take is T0042" stays up this long
 TERMINAL_CHECK_S = 2.0           # how often a hangup without SIGHUP is looked for
 ORBIT_STEP_DEG = 15.0
@@ -111,6 +114,7 @@ class MocapApp(App):
         self.playback: Playback | None = None
         self.done_take: tuple[str, float] | None = None
         self.last_error: str | None = None
+        self.workers_counted_at = -math.inf
         if kiosk:
             self.add_class("kiosk")
 
@@ -357,11 +361,13 @@ class MocapApp(App):
             return
         self.run_worker(lambda: self.link.command(cmd, args), thread=True, group="commands")
 
-    def refresh_takes(self) -> None:
+    def refresh_takes(self, count_workers: bool = False) -> None:
         if self.link is not None and self.link.connected and not self.kiosk:
             self.run_worker(lambda: self.link.command("takes"), thread=True, group="takes",
                             exclusive=True)
-            self.count_workers()
+            if count_workers or self.clock() - self.workers_counted_at >= WORKERS_EVERY_S:
+                self.workers_counted_at = self.clock()
+                self.count_workers()
 
     @work(thread=True, group="jobs")
     def queue_jobs(self, kind: str, takes: list) -> None:
@@ -373,7 +379,7 @@ class MocapApp(App):
         said = "; ".join(f"{job} {'queued' if state == 'queued' else state + ' already'}"
                          for job, state in queued)
         self.call_from_thread(self.notify, f"{kind}: {said}")
-        self.call_from_thread(self.refresh_takes)
+        self.call_from_thread(self.refresh_takes, True)
 
     @work(thread=True, exclusive=True, group="workers")
     def count_workers(self) -> None:

@@ -16,6 +16,7 @@ shade glyphs, since no colour can say it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,13 +67,17 @@ def coverage(mask: np.ndarray, height: int, width: int) -> np.ndarray:
     return _overlaps(height, h) @ np.asarray(mask, np.float64) @ _overlaps(width, w).T
 
 
+@functools.lru_cache(maxsize=16)
 def _overlaps(n_out: int, n_in: int) -> np.ndarray:
-    """(n_out, n_in): how much of output cell i input cell j covers, as a share of cell i."""
+    """(n_out, n_in): how much of output cell i input cell j covers, as a share of cell i.
+    Kept: every frame of one view size uses the same ones."""
     edges = np.arange(n_out + 1) * (n_in / n_out)
     cells = np.arange(n_in)
     lo = np.maximum(edges[:-1, None], cells[None, :])
     hi = np.minimum(edges[1:, None], cells[None, :] + 1)
-    return np.clip(hi - lo, 0.0, None) * (n_out / n_in)
+    overlaps = np.clip(hi - lo, 0.0, None) * (n_out / n_in)
+    overlaps.setflags(write=False)
+    return overlaps
 
 
 class Canvas:
@@ -158,24 +163,36 @@ def changed_spans(old: tuple[np.ndarray, ...], new: tuple[np.ndarray, ...], gap:
     changed = np.zeros(old[0].shape, bool)
     for a, b in zip(old, new):
         changed |= a != b
-    spans = []
-    for row in np.flatnonzero(changed.any(axis=1)).tolist():
-        xs = np.flatnonzero(changed[row])
-        breaks = np.flatnonzero(np.diff(xs) > gap)
-        starts = np.concatenate(([xs[0]], xs[breaks + 1]))
-        ends = np.concatenate((xs[breaks], [xs[-1]])) + 1
-        spans += [(row, int(a), int(b)) for a, b in zip(starts, ends)]
-    return spans
+    # All rows at once: changed cells in reading order, a new span at each new row or gap.
+    rows, xs = np.divmod(np.flatnonzero(changed), changed.shape[1])
+    if not len(xs):
+        return []
+    starts = np.ones(len(xs), bool)
+    starts[1:] = (rows[1:] != rows[:-1]) | (np.diff(xs) > gap)
+    first = np.flatnonzero(starts)
+    last = np.append(first[1:], len(xs)) - 1
+    return list(zip(rows[first].tolist(), xs[first].tolist(), (xs[last] + 1).tolist()))
 
 
 def row_runs(chars: np.ndarray, fg: np.ndarray, bg: np.ndarray) -> list[list[tuple[str, int, int]]]:
-    """Per row, runs of (text, fg, bg): the fewest segments that draw the row."""
-    return [line_runs(chars[r], fg[r], bg[r]) for r in range(chars.shape[0])]
+    """Per row, runs of (text, fg, bg): the fewest segments that draw the row. All rows in one
+    pass: a frame's changed rows cost one set of array operations, not one per row."""
+    rows, cols = chars.shape
+    if rows == 0 or cols == 0:
+        return [[] for _ in range(rows)]
+    text = chars.astype("<u4").tobytes().decode("utf-32-le")
+    key = (fg.astype(np.uint16) << 8) | bg
+    starts_at = np.ones((rows, cols), bool)
+    starts_at[:, 1:] = key[:, 1:] != key[:, :-1]
+    starts = np.flatnonzero(starts_at)
+    ends = np.append(starts[1:], rows * cols).tolist()
+    fgs, bgs = fg.ravel()[starts].tolist(), bg.ravel()[starts].tolist()
+    out: list[list[tuple[str, int, int]]] = [[] for _ in range(rows)]
+    for start, end, f, b in zip(starts.tolist(), ends, fgs, bgs):
+        out[start // cols].append((text[start:end], f, b))
+    return out
 
 
 def line_runs(chars: np.ndarray, fg: np.ndarray, bg: np.ndarray) -> list[tuple[str, int, int]]:
     """One row of cells as runs of (text, fg, bg)."""
-    text = chars.astype("<u4").tobytes().decode("utf-32-le")
-    key = (fg.astype(np.uint16) << 8) | bg
-    starts = np.concatenate(([0], np.flatnonzero(key[1:] != key[:-1]) + 1, [len(key)])).tolist()
-    return [(text[a:b], int(fg[a]), int(bg[a])) for a, b in zip(starts[:-1], starts[1:])]
+    return row_runs(chars[None], fg[None], bg[None])[0]

@@ -19,53 +19,76 @@ STATE_CODES = {TrackingState.TRACKED: Code.TRACKED, TrackingState.INFERRED: Code
                TrackingState.NOT_TRACKED: Code.NOT_TRACKED}
 
 
-def sample_line(x0: float, y0: float, x1: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
-    """The grid points of the segment from (x0, y0) to (x1, y1): one per step along its
-    longer axis, so the line has no gaps (a DDA line, as Bresenham's without the branches)."""
-    steps = int(max(abs(x1 - x0), abs(y1 - y0), 0) + 1)
-    s = np.linspace(0.0, 1.0, steps + 1)
-    xs = np.floor(x0 + (x1 - x0) * s).astype(np.intp)
-    ys = np.floor(y0 + (y1 - y0) * s).astype(np.intp)
+def sample_lines(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grid points of the segments from p0 to p1, (N, 2) each, all in one pair of arrays:
+    per segment one point per step along its longer axis, so a line has no gaps (a DDA line,
+    as Bresenham's without the branches), and no Python loop over the segments."""
+    p0, p1 = np.asarray(p0, np.float64), np.asarray(p1, np.float64)
+    delta = p1 - p0
+    steps = (np.abs(delta).max(axis=1, initial=0.0) + 1).astype(np.intp)
+    segment = np.repeat(np.arange(len(steps)), steps + 1)
+    first = np.cumsum(steps + 1) - (steps + 1)
+    k = np.arange(len(segment)) - first[segment]
+    # k / steps as np.linspace(0, 1, steps + 1) computes it, the end exactly 1.
+    s = k * (1.0 / steps)[segment]
+    s[first + steps] = 1.0
+    xs = np.floor(p0[segment, 0] + delta[segment, 0] * s).astype(np.intp)
+    ys = np.floor(p0[segment, 1] + delta[segment, 1] * s).astype(np.intp)
     return xs, ys
+
+
+def sample_line(x0: float, y0: float, x1: float, y1: float) -> tuple[np.ndarray, np.ndarray]:
+    """The grid points of the segment from (x0, y0) to (x1, y1) (see `sample_lines`)."""
+    return sample_lines(np.array([[x0, y0]]), np.array([[x1, y1]]))
 
 
 def _inside(xs: np.ndarray, ys: np.ndarray, height: int, width: int) -> np.ndarray:
     return (xs >= 0) & (xs < width) & (ys >= 0) & (ys < height)
 
 
-def clip_segment(p0, p1, width: float, height: float):
-    """The part of the segment p0-p1 inside the box 0..width x 0..height (Liang-Barsky), or
-    None: so a joint projected far off the grid costs no more than one across it."""
-    x0, y0 = float(p0[0]), float(p0[1])
-    dx, dy = float(p1[0]) - x0, float(p1[1]) - y0
-    if not all(np.isfinite([x0, y0, dx, dy])):
-        return None
-    t0, t1 = 0.0, 1.0
-    for p, q in ((-dx, x0), (dx, width - x0), (-dy, y0), (dy, height - y0)):
-        if p == 0:
-            if q < 0:
-                return None
-            continue
+def clip_segments(p0: np.ndarray, p1: np.ndarray, width: float, height: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The parts of the segments p0-p1, (N, 2) each, inside the box 0..width x 0..height
+    (Liang-Barsky): (kept (N,) bool, starts, ends) of the kept ones. So a joint projected
+    far off the grid costs no more than one across it."""
+    p0, p1 = np.asarray(p0, np.float64), np.asarray(p1, np.float64)
+    x0, y0 = p0[:, 0], p0[:, 1]
+    dx, dy = p1[:, 0] - x0, p1[:, 1] - y0
+    finite = np.isfinite(x0) & np.isfinite(y0) & np.isfinite(dx) & np.isfinite(dy)
+    p = np.where(finite[:, None], np.stack([-dx, dx, -dy, dy], axis=1), 1.0)
+    q = np.where(finite[:, None], np.stack([x0, width - x0, y0, height - y0], axis=1), 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
         t = q / p
-        if p < 0:
-            t0 = max(t0, t)
-        else:
-            t1 = min(t1, t)
-        if t0 > t1:
-            return None
-    return (x0 + t0 * dx, y0 + t0 * dy), (x0 + t1 * dx, y0 + t1 * dy)
+    t0 = np.maximum(np.where(p < 0, t, -np.inf).max(axis=1), 0.0)
+    t1 = np.minimum(np.where(p > 0, t, np.inf).min(axis=1), 1.0)
+    kept = finite & ~((p == 0) & (q < 0)).any(axis=1) & (t0 <= t1)
+    x0, y0, dx, dy, t0, t1 = (a[kept] for a in (x0, y0, dx, dy, t0, t1))
+    return kept, np.stack([x0 + t0 * dx, y0 + t0 * dy], 1), np.stack([x0 + t1 * dx, y0 + t1 * dy], 1)
+
+
+def clip_segment(p0, p1, width: float, height: float):
+    """The part of the segment p0-p1 inside the box 0..width x 0..height, or None."""
+    kept, starts, ends = clip_segments(np.array([p0], np.float64), np.array([p1], np.float64),
+                                       width, height)
+    if not kept[0]:
+        return None
+    return tuple(starts[0].tolist()), tuple(ends[0].tolist())
+
+
+def draw_lines(grid: np.ndarray, p0: np.ndarray, p1: np.ndarray, code: int) -> None:
+    """Set the pixels of the segments p0-p1, (N, 2) each, of `grid` (H, W) to `code`; what
+    falls outside is clipped."""
+    if len(p0) == 0:
+        return
+    _, starts, ends = clip_segments(p0, p1, grid.shape[1], grid.shape[0])
+    xs, ys = sample_lines(starts, ends)
+    keep = _inside(xs, ys, *grid.shape)
+    grid[ys[keep], xs[keep]] = code
 
 
 def draw_line(grid: np.ndarray, p0, p1, code: int) -> None:
-    """Set the pixels of the segment p0-p1 of `grid` (H, W) to `code`; what falls outside is
-    clipped."""
-    clipped = clip_segment(p0, p1, grid.shape[1], grid.shape[0])
-    if clipped is None:
-        return
-    (x0, y0), (x1, y1) = clipped
-    xs, ys = sample_line(x0, y0, x1, y1)
-    keep = _inside(xs, ys, *grid.shape)
-    grid[ys[keep], xs[keep]] = code
+    """One segment (see `draw_lines`)."""
+    draw_lines(grid, np.array([p0], np.float64), np.array([p1], np.float64), code)
 
 
 def draw_disc(grid: np.ndarray, centre, radius: float, code: int) -> None:
@@ -108,15 +131,14 @@ def line_glyph(dx: float, dy: float, glyphs: Glyphs = UNICODE) -> str:
     return glyphs.falling
 
 
-def _bones(points: np.ndarray, states: np.ndarray):
-    """The bones worth drawing: both ends placed and at least one of them seen."""
-    for parent, child in zip(BONE_PARENT.tolist(), BONE_CHILD.tolist()):
-        a, b = points[parent], points[child]
-        if not (np.isfinite(a).all() and np.isfinite(b).all()):
-            continue
-        if states[parent] == TrackingState.NOT_TRACKED and states[child] == TrackingState.NOT_TRACKED:
-            continue
-        yield a, b
+def _bones(points: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bones worth drawing, as (starts, ends) (B, 2): both ends placed and at least one
+    of them seen."""
+    a, b = points[BONE_PARENT], points[BONE_CHILD]
+    unseen = states == TrackingState.NOT_TRACKED
+    keep = (np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+            & ~(unseen[BONE_PARENT] & unseen[BONE_CHILD]))
+    return a[keep], b[keep]
 
 
 def draw_skeleton(canvas: Canvas, points: np.ndarray, states: np.ndarray, plain: bool = False,
@@ -127,9 +149,13 @@ def draw_skeleton(canvas: Canvas, points: np.ndarray, states: np.ndarray, plain:
     bones are pixel lines (twice the vertical detail); without, line characters, since a
     pixel line would vanish into the silhouette's blocks.
     """
-    for a, b in _bones(points, states):
-        if plain:
-            clipped = clip_segment((a[0], a[1] / 2), (b[0], b[1] / 2), canvas.cols, canvas.rows_count)
+    starts, ends = _bones(points, states)
+    if not plain:
+        draw_lines(canvas.pixels, starts, ends, Code.BONE)
+    else:
+        for a, b in zip(starts, ends):
+            clipped = clip_segment((a[0], a[1] / 2), (b[0], b[1] / 2), canvas.cols,
+                                   canvas.rows_count)
             if clipped is None:
                 continue
             (x0, y0), (x1, y1) = clipped
@@ -137,8 +163,6 @@ def draw_skeleton(canvas: Canvas, points: np.ndarray, states: np.ndarray, plain:
             xs, ys = sample_line(x0, y0, x1, y1)
             for x, y in zip(xs.tolist(), ys.tolist()):
                 canvas.put_glyph(y, x, char, Code.BONE)
-        else:
-            draw_line(canvas.pixels, a, b, Code.BONE)
     markers = {TrackingState.TRACKED: glyphs.tracked, TrackingState.INFERRED: glyphs.inferred,
                TrackingState.NOT_TRACKED: glyphs.not_tracked}
     for joint, (x, y) in enumerate(points):

@@ -18,7 +18,7 @@ from textual.geometry import Region
 from textual.strip import Strip
 from textual.widget import Widget
 
-from ..cells import UNICODE, VT, Canvas, Glyphs, changed_spans, line_runs, place
+from ..cells import UNICODE, VT, Canvas, Glyphs, changed_spans, place, row_runs
 from ..palette import ANSI, RGB, Code
 
 # Changed cells this few unchanged ones apart are sent as one span (see cells.changed_spans).
@@ -31,7 +31,8 @@ class CanvasWidget(Widget):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._cells: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._strips: dict[int, Strip] = {}
+        self._strips: dict[int, Strip] = {}         # rows drawn, as they are on screen
+        self._stale: set[int] = set()               # rows changed since, drawn together
         self._styles: dict[tuple[int, int], Style] = {}
         self.frames_shown = 0
 
@@ -81,15 +82,18 @@ class CanvasWidget(Widget):
         old, self._cells = self._cells, cells
         if old is None or old[0].shape != cells[0].shape:
             self._strips.clear()
+            self._stale = set(range(cells[0].shape[0]))
             self.refresh()
             return
-        for row, x0, x1 in changed_spans(old, cells, SPAN_GAP):
-            self._strips.pop(row, None)
-            self.refresh(Region(x0, row, x1 - x0, 1))
+        spans = changed_spans(old, cells, SPAN_GAP)
+        if spans:
+            self._stale.update(row for row, _, _ in spans)
+            self.refresh(*(Region(x0, row, x1 - x0, 1) for row, x0, x1 in spans))
 
     def on_resize(self) -> None:
         self._styles.clear()
         self._strips.clear()
+        self._stale.clear()
         self._cells = None
         self.redraw()
 
@@ -105,10 +109,15 @@ class CanvasWidget(Widget):
         cells = self._cells
         if cells is None or not 0 <= y < cells[0].shape[0] or cells[0].shape[1] != width:
             return Strip.blank(width, self.rich_style)
-        strip = self._strips.get(y)
-        if strip is None:
-            chars, fg, bg = (c[y] for c in cells)
-            strip = Strip([Segment(text, self._style(f, b)) for text, f, b in line_runs(chars, fg, bg)],
-                          width)
-            self._strips[y] = strip
-        return strip
+        if y in self._stale or y not in self._strips:
+            self._draw_rows(sorted(self._stale | {y}))
+        return self._strips[y]
+
+    def _draw_rows(self, rows: list[int]) -> None:
+        """Strips for these rows of what is on screen, all in one pass."""
+        width = self._cells[0].shape[1]
+        style = self._style
+        runs = row_runs(*(c[rows] for c in self._cells))
+        for y, row in zip(rows, runs):
+            self._strips[y] = Strip([Segment(text, style(f, b)) for text, f, b in row], width)
+        self._stale.difference_update(rows)

@@ -1,55 +1,119 @@
-"""A panel of text lines, each its own widget, so a change to one line repaints that line only
-(a panel drawn as one text repaints all of it: the status panel's fps alone, changing every
-frame, resent seven lines a frame over SSH). A line that still fits its width is repainted
-without laying the screen out again, which `Static.update` would do every time."""
+"""A panel of text lines, one widget drawn through Textual's line API: a line that changes
+repaints its own rows only, and a line shown before is not rendered again.
+
+Panels say what they show as lines of `(text, style)` pieces, plain tuples compared and
+cached by value: the status panel's fps changes every frame and repaints one row; a limb's
+joint marks take a few dozen values, each rendered once. (A panel of one widget per line,
+as this was, cost Textual a pass over every one of them whenever anything beside the live
+view changed, and rendered each changed line's text afresh: over SSH most of the app's CPU.)
+A line wider than the panel wraps, as a Static's text would.
+"""
 
 from __future__ import annotations
 
+from rich.cells import cell_len
 from rich.text import Text
-from textual.containers import Vertical
+from textual.cache import LRUCache
+from textual.geometry import Region
+from textual.strip import Strip
+from textual.visual import Visual, visualize
 from textual.widget import Widget
 
-
-class Line(Widget):
-    DEFAULT_CSS = "Line { height: auto; }"
-
-    def __init__(self, text: Text):
-        super().__init__()
-        self.text = text
-
-    def render(self) -> Text:
-        return self.text
-
-    def show(self, text: Text) -> None:
-        width = self.size.width
-        wraps = width <= 0 or text.cell_len > width or self.text.cell_len > width
-        self.text = text
-        self.refresh(layout=wraps)
+Piece = tuple[str, str]             # text, Rich style ("" for none)
+PanelLine = tuple[Piece, ...]
+RENDERED_LINES = 512                # distinct lines kept rendered (a limb line has 81 values)
 
 
-class TextLines(Vertical):
-    DEFAULT_CSS = "TextLines { height: auto; }"
+def _cell_len(line: PanelLine) -> int:
+    return sum(cell_len(piece) for piece, _ in line)
+
+
+def as_text(lines: list[PanelLine]) -> Text:
+    text = Text()
+    for i, line in enumerate(lines):
+        if i:
+            text.append("\n")
+        for piece, style in line:
+            text.append(piece, style)
+    return text
+
+
+class TextPanel(Widget):
+    DEFAULT_CSS = "TextPanel { height: auto; }"
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._said: list[str] = []
-        self._lines: list[Line] = []
-        self.text = Text()
+        self._lines: list[PanelLine] = []
+        self._rows: list[tuple[PanelLine, int]] = []    # per screen row: its line, which part
+        self._rows_width = 0                            # ... at this width
+        self._rendered: LRUCache[tuple[PanelLine, int], list[Strip]] = LRUCache(RENDERED_LINES)
 
-    def show_text(self, text: Text) -> None:
-        """Show `text`, a line per line of it; unchanged lines are left alone."""
-        lines = text.split("\n", allow_blank=True)
-        said = [line.markup for line in lines]
-        if said == self._said:
+    @property
+    def text(self) -> Text:
+        """What the panel says (for reading back; drawing never builds it)."""
+        return as_text(self._lines)
+
+    def show_lines(self, lines: list[PanelLine]) -> None:
+        """Show `lines`; rows whose line is unchanged are left alone."""
+        if lines == self._lines:
             return
-        self.text = text
-        for i, (line, markup) in enumerate(zip(lines, said)):
-            if i >= len(self._lines):
-                self._lines.append(Line(line))
-                self.mount(self._lines[-1])
-            elif i >= len(self._said) or self._said[i] != markup:
-                self._lines[i].show(line)
-        for gone in self._lines[len(lines):]:
-            gone.remove()
-        del self._lines[len(lines):]
-        self._said = said
+        width = self.size.width
+        if width <= 0 or width != self._rows_width or len(lines) != len(self._lines):
+            self._lines = list(lines)
+            self._rows, self._rows_width = self._lay_out(width), width
+            self.refresh(layout=True)
+            return
+        rows: list[tuple[PanelLine, int]] = []
+        changed: list[int] = []
+        for was, line in zip(self._lines, lines):
+            parts = self._parts(line, width)
+            if line != was:
+                changed += range(len(rows), len(rows) + parts)
+            rows += [(line, part) for part in range(parts)]
+        relaid = len(rows) != len(self._rows)
+        self._lines, self._rows = list(lines), rows
+        if relaid:
+            self.refresh(layout=True)
+            return
+        if changed:
+            self.refresh(*(Region(0, y, width, 1) for y in changed))
+
+    def _parts(self, line: PanelLine, width: int) -> int:
+        """How many rows `line` takes at `width` (one, unless it wraps)."""
+        return len(self._strips(line, width)) if line and _cell_len(line) > width else 1
+
+    def _strips(self, line: PanelLine, width: int) -> list[Strip]:
+        strips = self._rendered.get((line, width))
+        if strips is None:
+            visual = visualize(self, as_text([line]))
+            blank = self.visual_style.rich_style
+            strips = [strip.adjust_cell_length(width, blank) for strip in
+                      Visual.to_strips(self, visual, width, None, self.visual_style)] or [
+                      Strip.blank(width, blank)]
+            self._rendered[line, width] = strips
+        return strips
+
+    def _lay_out(self, width: int) -> list[tuple[PanelLine, int]]:
+        """Screen rows at `width`: (line, which of its wrapped parts)."""
+        if width <= 0:
+            return [(line, 0) for line in self._lines]
+        return [(line, part) for line in self._lines for part in range(self._parts(line, width))]
+
+    def notify_style_update(self) -> None:
+        super().notify_style_update()
+        self._rendered.clear()          # drawn in the old colours (a new theme, CSS reloaded)
+        self.refresh()
+
+    def get_content_height(self, container, viewport, width: int) -> int:
+        return len(self._lay_out(width))
+
+    def render_line(self, y: int) -> Strip:
+        width = self.size.width
+        if width != self._rows_width:
+            self._rows, self._rows_width = self._lay_out(width), width
+        if 0 <= y < len(self._rows):
+            line, part = self._rows[y]
+            strips = self._strips(line, width)
+            if part < len(strips):          # else laid out for another width: redrawn soon
+                return strips[part]
+        return Strip.blank(width, self.visual_style.rich_style)

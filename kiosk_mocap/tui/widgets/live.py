@@ -8,7 +8,7 @@ from textual.reactive import reactive
 
 from .. import orbit as orb
 from ..cells import UNICODE, Canvas, Glyphs, fit_grid
-from ..drawing import draw_line, draw_skeleton, draw_spheres, paint_mask
+from ..drawing import draw_lines, draw_skeleton, draw_spheres, paint_mask
 from ..model import LiveState
 from ..palette import Code
 from .canvas import CanvasWidget
@@ -48,8 +48,8 @@ def draw_pose(positions: np.ndarray, states: np.ndarray, target: np.ndarray, flo
     """One frame of a played take, (20, 3) camera space, from the orbit camera."""
     canvas = Canvas(rows, cols)
     width, height = cols, 2 * rows
-    for a, b in orb.project_segments(orb.floor_grid(target, floor_y), target, view, width, height):
-        draw_line(canvas.pixels, a, b, Code.FLOOR)
+    segments = orb.project_segments(orb.floor_grid(target, floor_y), target, view, width, height)
+    draw_lines(canvas.pixels, segments[:, 0], segments[:, 1], Code.FLOOR)
     points, depth = orb.project(positions, target, view, width, height)
     if style == SPHERES:
         radii = orb.focal_px(width) * SPHERE_RADIUS_M / np.maximum(depth, orb.NEAR_M)

@@ -2,54 +2,49 @@
 
 from __future__ import annotations
 
-from rich.text import Text
-
 from ..model import LiveState, human_bytes
-from .lines import TextLines
+from .lines import PanelLine, TextPanel
 
 STATE_STYLES = {"waiting": "dim", "ready": "bold green", "countdown": "bold yellow",
                 "recording": "bold red", "stopping": "yellow", "sensor-lost": "bold magenta",
                 "error": "bold red"}
 
 
-def status_text(state: LiveState | None, link: str) -> Text:
+def status_lines(state: LiveState | None, link: str) -> list[PanelLine]:
     """What the status panel says. `link`: "connected" or why it is not."""
-    text = Text()
-    text.append("service ", "dim")
-    text.append(link + "\n", "green" if link == "connected" else "bold red")
+    lines = [(("service ", "dim"), (link, "green" if link == "connected" else "bold red"))]
     if state is None:
-        return text
-    text.append("state   ", "dim")
-    text.append(state.state, STATE_STYLES.get(state.state, ""))
-    text.append(f"{'  auto' if state.auto else ''}\n", "cyan")
+        return lines + [()]
     fps = "-" if state.fps is None else f"{state.fps:.1f}"
-    text.append("fps     ", "dim")
-    text.append(f"{fps}  dropped {state.dropped_frames}\n",
-                "bold red" if state.dropped_frames else "")
-    text.append("take    ", "dim")
     if state.take_id:
         elapsed = 0.0 if state.take_elapsed_s is None else state.take_elapsed_s
-        text.append(f"{state.take_id}  {elapsed:.1f} s  {state.take_frames or 0} fr\n", "bold")
+        take = (f"{state.take_id}  {elapsed:.1f} s  {state.take_frames or 0} fr", "bold")
     else:
-        text.append("-\n")
-    text.append("disk    ", "dim")
-    text.append(f"{human_bytes(state.free_bytes)} free\n")
-    text.append("person  ", "dim")
+        take = ("-", "")
     if state.person_lost:
-        text.append("lost\n", "bold magenta")
+        person = ("lost", "bold magenta")
     elif state.person_switched:
-        text.append(f"switched to #{state.person_id}\n", "bold magenta")
+        person = (f"switched to #{state.person_id}", "bold magenta")
     elif state.person_id is not None:
-        text.append(f"#{state.person_id}\n")
+        person = (f"#{state.person_id}", "")
     else:
-        text.append("nobody\n", "dim")
-    if state.message:
-        text.append(state.message, "italic")
-    return text
+        person = ("nobody", "dim")
+    lines += [
+        (("state   ", "dim"), (state.state, STATE_STYLES.get(state.state, "")),
+         ("  auto" if state.auto else "", "cyan")),
+        (("fps     ", "dim"),
+         (f"{fps}  dropped {state.dropped_frames}", "bold red" if state.dropped_frames else "")),
+        (("take    ", "dim"), take),
+        (("disk    ", "dim"), (f"{human_bytes(state.free_bytes)} free", "")),
+        (("person  ", "dim"), person),
+    ]
+    # The message's row stays when there is none, so the panel keeps its height.
+    lines.append(((state.message, "italic"),) if state.message else ())
+    return lines
 
 
-class StatusPanel(TextLines):
+class StatusPanel(TextPanel):
     """A line redrawn only when what it says changes."""
 
     def show_state(self, state: LiveState | None, link: str) -> None:
-        self.show_text(status_text(state, link))
+        self.show_lines(status_lines(state, link))
