@@ -33,10 +33,10 @@ view cuts the torso off), and the hips to their height below it.
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
 reported Tracked only with `report_confidence_m2` of supporting surface, where the two
-previous frames' proposals, moving on at their speed, put it (within `report_step_m`), and
-at about the learned length from its parent (`report_length_share`); the hips (no body part
-of their own) are never reported Tracked. The rest are reported
-Inferred, at the same positions.
+previous frames' proposals, moving on at their speed, put it (within `report_step_m`);
+HipCenter also where Spine and ShoulderCenter are; the hips (no body part of their own,
+placed from HipCenter) only with HipCenter. The rest are reported Inferred, at the same
+positions.
 
 Bone lengths are learned per person: the median of the lengths measured between two Tracked
 joints over the first `learn_frames` measurements, then followed slowly (`follow`) by
@@ -71,8 +71,7 @@ def _length(v: np.ndarray) -> float:
 
 # The hips have no body part of their own: they are placed between the lower torso's and the
 # thigh's parts (`proposals.BOUNDARY`; their height then from HipCenter, `HIP_DROP`), often
-# 5-10 cm off, so they are never reported Tracked ("a confident visible proposal"), only
-# Inferred.
+# 5-10 cm off, so they are reported Tracked only with HipCenter (`SkeletonFit._reported`).
 DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")])
 
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
@@ -165,16 +164,14 @@ class FitConfig:
     follow: float = 0.02
     same_spot_m: float = 0.06
     range_m: tuple[float, float] = (0.4, 4.5)
-    # what may be *reported* Tracked (the fit itself goes by the looser tests above): a
-    # proposal with this much support that lies within `report_step_m` of where the two
-    # previous frames' proposals say it should be by now (moving on at the same speed: a
-    # walking person's joints move several cm a frame; a one-frame mislabel or side swap
-    # rarely lands where the motion was heading)
-    report_confidence_m2: float = 0.003
-    report_step_m: float = 0.08
-    # ... and whose bone to its parent is within this share of the learned length (the fit
-    # itself allows `length_ratio` and `length_slack_m`, to keep following a limb)
-    report_length_share: float = 0.25
+    # what may be *reported* Tracked (besides the fit's own tests above): a proposal with
+    # this much support that lies within `report_step_m` of where the two previous frames'
+    # proposals say it should be by now (moving on at the same speed: a walking person's
+    # joints move several cm a frame; a one-frame mislabel or side swap rarely lands where
+    # the motion was heading); chosen on the development motions (docs/tracking.md,
+    # "Tracked means right")
+    report_confidence_m2: float = 0.002
+    report_step_m: float = 0.10
     # another mode of a joint's parts (`SkeletonFit._second_choice`) needs this share of the
     # densest mode's density and to lie within this of the joint's place in the last frame
     second_share: float = 0.1
@@ -466,20 +463,21 @@ class SkeletonFit:
 
     def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
                   pos: np.ndarray) -> np.ndarray:
-        """The states to report: Tracked only for a well supported proposal where the two
-        previous frames' proposals, moving on at their speed, predict it, at about the
-        learned length from its parent; other Tracked joints are reported Inferred (their
-        positions are the same)."""
+        """The states to report: Tracked only for a proposal with `report_confidence_m2` of
+        support where the two previous frames' proposals, moving on at their speed, predict
+        it (within `report_step_m`); HipCenter, placed below Spine (`_pelvis_below_spine`),
+        also where Spine and ShoulderCenter are reported Tracked; the hips, placed from
+        HipCenter, only with it. Other Tracked joints are reported Inferred (their positions
+        are the same)."""
         c = self.config
         last, before = self._last_proposals
         predicted = 2.0 * last - before                                 # nan: not both seen
         step = np.linalg.norm(prop - predicted, axis=1)
         self._last_proposals = np.stack([prop, last])
-        bone = np.full(JOINT_COUNT, np.nan)
-        bone[1:] = np.linalg.norm(pos[1:] - pos[PARENTS[1:]], axis=1)
-        off = np.abs(bone - self.lengths) > c.report_length_share * self.lengths   # nan: False
-        sure = (conf >= c.report_confidence_m2) & (step <= c.report_step_m) & ~off
-        sure[DERIVED] = False
+        tracked = states == TrackingState.TRACKED
+        sure = tracked & (conf >= c.report_confidence_m2) & (step <= c.report_step_m)
+        sure[_HIP_CENTER] |= tracked[_HIP_CENTER] & sure[_SPINE] & sure[_SHOULDER_CENTER]
+        sure[DERIVED] &= sure[_HIP_CENTER]
         out = states.copy()
-        out[(states == TrackingState.TRACKED) & ~sure] = TrackingState.INFERRED
+        out[tracked & ~sure] = TrackingState.INFERRED
         return out

@@ -10,7 +10,7 @@ from kiosk_mocap.tracking.fit import DERIVED, HIP_DROP, SkeletonFit
 from realdata import DATA, full_set
 
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
-SEEN = np.setdiff1d(np.arange(20), DERIVED)     # joints that may be reported Tracked
+SEEN = np.arange(20)                             # joints that may be reported Tracked
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +43,8 @@ def test_confident_proposals_are_tracked_and_kept(walk):
     fit = _fit()
     for k in range(15):
         pos, st = fit.update(walk[k], np.full(20, 0.01))
-        # reported Tracked once two frames before predict the place; the hips never
-        assert (st[SEEN] == (T if k >= 2 else I)).all() and (st[DERIVED] == I).all()
+        # reported Tracked once two frames before predict the place
+        assert (st == (T if k >= 2 else I)).all()
         np.testing.assert_allclose(pos, walk[k])
     learned = np.median([_bones(walk[k]) for k in range(15)], axis=0)
     np.testing.assert_allclose(fit.lengths[1:], learned, rtol=1e-9)
@@ -288,26 +288,30 @@ def test_no_proposals_no_history_is_not_tracked():
     assert (st == N).all()
 
 
-def test_reported_tracked_needs_support_a_predictable_place_and_its_bone_length(walk):
+def test_reported_tracked_needs_support_and_a_predictable_place(walk):
     fit = _fit()
     for k in range(16):
         fit.update(walk[k], np.full(20, 0.01))
-    hd, k_, h = JOINT_INDEX["Head"], JOINT_INDEX["KneeRight"], JOINT_INDEX["HandLeft"]
+    hd, k_, hc = JOINT_INDEX["Head"], JOINT_INDEX["KneeRight"], JOINT_INDEX["HipCenter"]
     prop = walk[16].copy()
-    prop[hd] += [0.09, 0.0, 0.0]      # 9 cm off where it was heading: the neck still fits
+    prop[hd] += [0.11, 0.0, 0.0]      # 11 cm off where it was heading: the neck still fits
     conf = np.full(20, 0.01)
-    conf[k_] = 0.002                  # thin support: enough for the fit, not to report
-    w = JOINT_INDEX["WristLeft"]
-    along = (walk[16][h] - walk[16][w]) / np.linalg.norm(walk[16][h] - walk[16][w])
-    prop[h] += 0.4 * fit.lengths[h] * along      # the hand 40 % too far from the wrist
+    conf[k_] = 0.0015                 # thin support: enough for the fit, not to report
+    conf[hc] = 0.0015                 # ... but HipCenter goes with a sure Spine and chest
     pos, st = fit.update(prop, conf)
-    assert st[hd] == I and st[k_] == I and st[h] == I
-    np.testing.assert_allclose(pos[[hd, k_, h]], prop[[hd, k_, h]])   # the same positions
-    others = np.setdiff1d(SEEN, [hd, k_, h])
+    assert st[hd] == I and st[k_] == I and st[hc] == T
+    np.testing.assert_allclose(pos[[hd, k_]], prop[[hd, k_]])   # the same positions
+    others = np.setdiff1d(SEEN, [hd, k_])
     assert (st[others] == T).all()
     # the fit itself still counted them seen: the next good frame reports the knee again
     pos, st = fit.update(walk[17], np.full(20, 0.01))
     assert st[k_] == T
+    # HipCenter with thin support and the chest unsure is reported Inferred, and the hips,
+    # placed from it, with it
+    conf = np.full(20, 0.01)
+    conf[[hc, JOINT_INDEX["ShoulderCenter"]]] = 0.0015
+    pos, st = fit.update(walk[18], conf)
+    assert st[hc] == I and (st[DERIVED] == I).all() and st[JOINT_INDEX["Spine"]] == T
 
 
 def _pairs():
