@@ -7,10 +7,11 @@ frame (--lead-in none: the person in view when tracking starts), after half a se
 empty depth (empty), or both (default, each measured apart); --cut-at-hips blanks every row
 below the SDK's hips (a desk, or the bottom of the image): the legs are then out of view.
 
-The SDK defines its joints its own way (its Spine lies behind the body's surface), so a
-constant offset per joint is learned on half the people and measured on the other half, and
-the other way round (--calibration camera: in the camera's axes; body: in the body's, from
-our skeleton; none). Printed per joint: the share within 10 cm of the SDK's joint, how often
+The SDK defines its joints its own way (its Spine lies behind the body's surface, its hips
+nearer HipCenter), so an offset per joint is learned on half the people and measured on the
+other half, and the other way round (--calibration bone: linear in the joint's bone from its
+parent; camera: constant in the camera's axes; body: constant in the body's, from our
+skeleton; none). Printed per joint: the share within 10 cm of the SDK's joint, how often
 a joint in view was given (Tracked or Inferred), how often a Tracked one was within 10 cm.
 """
 
@@ -38,8 +39,8 @@ def add_parser(subparsers, name):
                         "empty depth; both (default)")
     p.add_argument("--cut-at-hips", action="store_true",
                    help="blank every row below the SDK's hips (the legs out of view)")
-    p.add_argument("--calibration", choices=("camera", "body", "none"), default="camera",
-                   help="the frame of the per-joint offset learned on the other people (camera)")
+    p.add_argument("--calibration", choices=("bone", "camera", "body", "none"), default="bone",
+                   help="the per-joint offset learned on the other people (bone)")
     p.add_argument("--every", type=whole_number(1), default=1, metavar="N",
                    help="only every Nth recording (in name order)")
     p.add_argument("--frames", type=whole_number(1), default=None, metavar="N",

@@ -9,10 +9,13 @@ person's hips blanked (`cut_at_hips`: a desk, or the bottom of the image).
 
 The SDK's joints are its own estimates under its own definitions (its Spine lies about 15 cm
 behind the body's surface, its hands at the palm), so the comparison first takes out what is a
-difference of definition: a constant offset per joint, in the body's frame (x to the person's
-left along the line of the hips, y up along the trunk, z the cross product; from our own
-skeleton of the frame), the median of (SDK - ours) over the frames of *other* people
-(`Calibration.learn` on one set of subjects, `score` on another). A joint NotTracked counts as
+difference of definition: an offset per joint learned over the frames of *other* people
+(`Calibration.learn` on one set of subjects, `score` on another): the median of (SDK - ours),
+constant in the camera's axes or in the body's (x to the person's left along the line of the
+hips, y up along the trunk, z the cross product; from our own skeleton of the frame), or
+("bone") the least-squares offset linear in the joint's bone from its parent (where along
+the bone and how far off it the SDK puts the joint; this also takes out what our fit gets
+wrong the same way for everyone, such as the hips' spread). A joint NotTracked counts as
 a miss; a joint the SDK puts outside the image is not scored.
 """
 
@@ -26,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..sensor.depth import DepthIntrinsics
-from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, TrackingState
+from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, PARENTS, TrackingState
 from .evaluation import HIT_M, in_view
 from .model import TrackerModel
 from .tracker import Tracker
@@ -127,17 +130,28 @@ def body_frames(positions: np.ndarray) -> np.ndarray:
     return frames
 
 
+def bone_design(positions: np.ndarray) -> np.ndarray:
+    """(N, 20, 4) per frame and joint [1, the bone from the joint's parent to it (x, y, z)]:
+    what a "bone" calibration's offset is linear in (the root's bone is zero)."""
+    bones = np.zeros_like(positions)
+    bones[:, 1:] = positions[:, 1:] - positions[:, PARENTS[1:]]
+    return np.concatenate([np.ones(positions.shape[:2] + (1,)), bones], axis=2)
+
+
 @dataclass
 class Calibration:
-    """A constant offset per joint (SDK - ours), in the body's frame or the camera's."""
+    """A per-joint offset (SDK - ours): constant in the body's frame or the camera's, or
+    ("bone") linear in the joint's bone from its parent, camera frame."""
     offsets: np.ndarray = field(default_factory=lambda: np.zeros((JOINT_COUNT, 3)))
-    frame: str = "body"            # "body", "camera" or "none"
+    frame: str = "body"            # "body", "camera", "bone" or "none"
 
     @classmethod
     def learn(cls, runs: list[Tracked], frame: str = "body") -> "Calibration":
-        """The median offset per joint over every frame where we give the joint and the SDK's
-        is in view and within 0.3 m of ours (a frame where our joint is lost says nothing
-        about definitions)."""
+        """Over every frame where we give the joint and the SDK's is in view and within 0.3 m
+        of ours (a frame where our joint is lost says nothing about definitions): the median
+        offset per joint, or for "bone" the least-squares (4, 3) map from `bone_design`
+        (where along its bone and how far off it the SDK puts the joint: its hips, for one,
+        lie nearer HipCenter than ours)."""
         if frame == "none":
             return cls(frame="none")
         per_joint = [[] for _ in range(JOINT_COUNT)]
@@ -146,12 +160,19 @@ class Calibration:
             if frame == "body":
                 delta = np.einsum("nij,nkj->nki", body_frames(run.positions), delta)
             near = run.scored & (np.linalg.norm(run.truth - run.positions, axis=2) < 0.3)
+            if frame == "bone":
+                design = bone_design(run.positions)
+                near &= np.isfinite(design).all(axis=2)
+                delta = np.concatenate([design, delta], axis=2)
             for j in range(JOINT_COUNT):
                 per_joint[j].append(delta[near[:, j], j])
-        offsets = np.zeros((JOINT_COUNT, 3))
+        shape = (JOINT_COUNT, 4, 3) if frame == "bone" else (JOINT_COUNT, 3)
+        offsets = np.zeros(shape)
         for j, parts in enumerate(per_joint):
-            d = np.concatenate(parts) if parts else np.zeros((0, 3))
-            if len(d):
+            d = np.concatenate(parts) if parts else np.zeros((0, 7 if frame == "bone" else 3))
+            if frame == "bone" and len(d) >= 4:
+                offsets[j] = np.linalg.lstsq(d[:, :4], d[:, 4:], rcond=None)[0]
+            elif frame != "bone" and len(d):
                 offsets[j] = np.median(d, axis=0)
         return cls(offsets, frame)
 
@@ -160,6 +181,10 @@ class Calibration:
             return positions
         if self.frame == "camera":
             return positions + self.offsets
+        if self.frame == "bone":
+            # a joint given with its parent not: its offset's constant part only
+            design = np.nan_to_num(bone_design(positions))
+            return positions + np.einsum("nkf,kfj->nkj", design, self.offsets)
         return positions + np.einsum("nij,ki->nkj", body_frames(positions), self.offsets)
 
 

@@ -88,11 +88,41 @@ def test_the_calibration_learns_an_offset_in_the_bodys_frame():
     assert np.abs(camera.apply(ours) - truth).max() > 0.004
 
 
-# Floors a little under what the subset gives (docs/tracking.md, "Real depth"): all joints
-# 0.735 from the first frame, 0.748 after an empty room (the target, 0.80, is not met:
-# the wrists and hands); torso 0.97; Tracked right 0.95. Cut at the hips: upper-body joints
-# given in 0.93-1.00 of the frames, 0.78 of them within 10 cm; the legs all NotTracked.
-FLOOR_ALL, FLOOR_TORSO, FLOOR_TRACKED = 0.71, 0.95, 0.93
+def test_the_bone_calibration_learns_an_offset_along_and_off_the_bone():
+    # the SDK's joint a tenth of the bone further from the parent and 2 cm lower, by hand:
+    # learned back exactly, and applied to other frames
+    from kiosk_mocap.skeleton import JOINT_COUNT, PARENTS
+    rng = np.random.default_rng(1)
+    ours = rng.normal(0, 0.3, (60, JOINT_COUNT, 3)) + [0, 0, 2.5]
+    bones = np.zeros_like(ours)
+    bones[:, 1:] = ours[:, 1:] - ours[:, PARENTS[1:]]
+    truth = ours + 0.1 * bones + [0.0, -0.02, 0.0]
+    truth[:, 0] = ours[:, 0] + [0.0, -0.02, 0.0]          # the root has no bone
+    scored = np.ones((60, JOINT_COUNT), bool)
+    run = rd.Tracked("x", 1, ours[:40], np.full((40, JOINT_COUNT), 2, np.uint8), truth[:40],
+                     scored[:40])
+    calibration = rd.Calibration.learn([run], "bone")
+    expect = np.zeros((4, 3))
+    expect[0] = [0.0, -0.02, 0.0]
+    expect[1:] = 0.1 * np.eye(3)
+    np.testing.assert_allclose(calibration.offsets[1:], np.broadcast_to(expect, (19, 4, 3)),
+                               atol=1e-9)
+    np.testing.assert_allclose(calibration.apply(ours[40:]), truth[40:], atol=1e-9)
+    # a joint given whose parent is not gets the constant part only
+    lost = ours[40:].copy()
+    lost[:, PARENTS[5]] = np.nan
+    np.testing.assert_allclose(calibration.apply(lost)[:, 5], ours[40:, 5] + [0.0, -0.02, 0.0],
+                               atol=1e-9)
+
+
+# Floors a little under what the subset gives (docs/tracking.md, "Real depth"), with the
+# constant offsets (the bone calibration's 12 numbers a joint want more than the subset's 160
+# frames a fold: 0.747 / 0.745 here, torso 0.95; 0.815 on every trial-1 recording): all joints
+# 0.735 from the first frame, 0.748 after an empty room; torso 0.97; Tracked right 0.87-0.88
+# (0.93-0.95 while far fewer joints were reported Tracked: "Tracked means right"). Cut at the
+# hips: upper-body joints given in 0.93-1.00 of the frames, 0.78 of them within 10 cm; the
+# legs all NotTracked.
+FLOOR_ALL, FLOOR_TORSO, FLOOR_TRACKED = 0.71, 0.95, 0.85
 FLOOR_UPPER_GIVEN, FLOOR_UPPER, FLOOR_LEGS_NOT_TRACKED = 0.9, 0.75, 0.99
 
 
