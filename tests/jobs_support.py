@@ -78,6 +78,13 @@ class Workers:
         self.procs.append(proc)
         return proc
 
+    def wait_taking_jobs(self, timeout: float = 120) -> None:
+        """Until every worker started so far has a job process taking jobs (on a busy machine
+        a worker's start takes seconds, and a test of how workers share jobs must not begin
+        with only one of them there)."""
+        wait_for(lambda: all("taking jobs" in self.log(i) for i in range(len(self.procs))),
+                 timeout, "the workers to take jobs")
+
     def log(self, index: int) -> str:
         return (self.log_dir / f"worker{index}.log").read_text()
 

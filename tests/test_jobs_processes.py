@@ -79,6 +79,7 @@ def test_a_producer_and_two_workers_on_the_sqlite_queue(setup, tmp_path):
     spool, env, workers = setup
     workers.start(spool)
     workers.start(spool)
+    workers.wait_taking_jobs()
     takes = [(f"T{i:04d}", 2.0 + i % 3) for i in range(1, 7)]
     ids = produce(env, spool, takes)
     assert len(ids) == len(takes)
@@ -137,7 +138,7 @@ def test_two_workers_racing_on_the_same_job_publish_one_result(setup, tmp_path):
     take = write_take(spool, "T0001", 30.0)
     workers.start(spool, "--no-reconcile")
     workers.start(spool, "--no-reconcile")
-    wait_for(lambda: all("1 at once" in workers.log(i) for i in range(2)), 30, "both workers")
+    workers.wait_taking_jobs()
     # The job's message twice, as a reconciler that thought it lost would send it again: each
     # idle worker takes one, and both run the same job at once.
     script = textwrap.dedent(f"""
@@ -178,6 +179,7 @@ def test_redis_queue_with_two_workers_on_different_mount_points(tmp_path):
             # No SQLite anywhere: both state folders stay empty.
             workers.start(kiosk_a, env={**env, "XDG_STATE_HOME": str(tmp_path / "state-a")})
             workers.start(kiosk_b, env={**env, "XDG_STATE_HOME": str(tmp_path / "state-b")})
+            workers.wait_taking_jobs()
             takes = [(f"T{i:04d}", 2.0) for i in range(1, 7)]
             ids = produce(env, kiosk_a, takes)
             wait_for(lambda: all(published(real, t) for t, _ in takes), 60, "every take published")

@@ -69,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
                                         daemon=True))
     for thread in threads:
         thread.start()
+    # Each job process says when it starts taking jobs (the consumer forks them after this
+    # point, and on a busy machine that can take seconds).
+    jobs.queue.huey.on_startup("taking-jobs")(
+        lambda: log.info("worker %s: job process %d taking jobs", name, os.getpid()))
     # SQLite cannot wake a consumer, so an idle one polls: at most every IDLE_POLL_S, so that a
     # take finished after a quiet spell starts converting within that (a poll is one indexed
     # SELECT, well under a millisecond). Redis blocks on the list instead and never polls.
