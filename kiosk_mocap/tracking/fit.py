@@ -439,7 +439,7 @@ class SkeletonFit:
         self.stale = np.where(states == _TRACKED, 0, self.stale + 1)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
-        return pos, self._reported(states, prop, conf, pos)
+        return pos, self._reported(states, prop, conf)
 
     def _no_room_for_legs(self, pos: np.ndarray, lowest_row: int | None) -> np.ndarray:
         """(20,) the leg joints for which the silhouette leaves no room below HipCenter."""
@@ -461,8 +461,8 @@ class SkeletonFit:
                 out[[ankle, foot]] = True
         return out
 
-    def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
-                  pos: np.ndarray) -> np.ndarray:
+    def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray
+                  ) -> np.ndarray:
         """The states to report: Tracked only for a proposal with `report_confidence_m2` of
         support where the two previous frames' proposals, moving on at their speed, predict
         it (within `report_step_m`); HipCenter, placed below Spine (`_pelvis_below_spine`),
