@@ -24,7 +24,14 @@ class RunningService:
         self.env = environment(root, self.config_path)
         self.sensor = f"replay:{scene('visit')}"
         self.current = Service(root / "spool", self.sensor, env=self.env)
-        self.current.wait_streaming()
+        self._wait_streaming()
+
+    def _wait_streaming(self) -> None:
+        try:
+            self.current.wait_streaming()
+        except BaseException:
+            self.current.stop()         # a service that never streamed is not left running
+            raise
 
     def __getattr__(self, name):
         return getattr(self.current, name)
@@ -33,7 +40,7 @@ class RunningService:
         from capture_helpers import Service
         self.current = Service(self.current.spool, self.sensor, socket=self.current.socket,
                                env=self.env)
-        self.current.wait_streaming()
+        self._wait_streaming()
         return self.current
 
 

@@ -1,17 +1,21 @@
 """A panel of text lines, one widget drawn through Textual's line API: a line that changes
-repaints its own rows only, and a line shown before is not rendered again.
+repaints its own rows only.
 
-Panels say what they show as lines of `(text, style)` pieces, plain tuples compared and
-cached by value: the status panel's fps changes every frame and repaints one row; a limb's
-joint marks take a few dozen values, each rendered once. (A panel of one widget per line,
-as this was, cost Textual a pass over every one of them whenever anything beside the live
-view changed, and rendered each changed line's text afresh: over SSH most of the app's CPU.)
-A line wider than the panel wraps, as a Static's text would.
+Panels say what they show as lines of `(text, style)` pieces, plain tuples compared by
+value: the status panel's fps changes every frame and repaints one row. A line is drawn as
+one segment per piece in the piece's Rich style over the panel's own, which is what
+Textual's text rendering makes of it, without its cost per line. (A panel of one widget per
+line, as this was, cost Textual a pass over every one of them whenever anything beside the
+live view changed, and rendered each changed line's text afresh: over SSH most of the app's
+CPU.) A line wider than the panel wraps, as a Static's text would, through Textual's own
+text rendering.
 """
 
 from __future__ import annotations
 
 from rich.cells import cell_len
+from rich.segment import Segment
+from rich.style import Style
 from rich.text import Text
 from textual.cache import LRUCache
 from textual.geometry import Region
@@ -21,7 +25,7 @@ from textual.widget import Widget
 
 Piece = tuple[str, str]             # text, Rich style ("" for none)
 PanelLine = tuple[Piece, ...]
-RENDERED_LINES = 512                # distinct lines kept rendered (a limb line has 81 values)
+WRAPPED_LINES = 64                  # lines too wide for the panel, kept wrapped
 
 
 def _cell_len(line: PanelLine) -> int:
@@ -46,7 +50,8 @@ class TextPanel(Widget):
         self._lines: list[PanelLine] = []
         self._rows: list[tuple[PanelLine, int]] = []    # per screen row: its line, which part
         self._rows_width = 0                            # ... at this width
-        self._rendered: LRUCache[tuple[PanelLine, int], list[Strip]] = LRUCache(RENDERED_LINES)
+        self._wrapped: LRUCache[tuple[PanelLine, int], list[Strip]] = LRUCache(WRAPPED_LINES)
+        self._styles: dict[str, Style] = {}
 
     @property
     def text(self) -> Text:
@@ -80,18 +85,31 @@ class TextPanel(Widget):
 
     def _parts(self, line: PanelLine, width: int) -> int:
         """How many rows `line` takes at `width` (one, unless it wraps)."""
-        return len(self._strips(line, width)) if line and _cell_len(line) > width else 1
+        return 1 if _cell_len(line) <= width else len(self._strips(line, width))
 
     def _strips(self, line: PanelLine, width: int) -> list[Strip]:
-        strips = self._rendered.get((line, width))
+        """The rows of `line` at `width`."""
+        base = self.rich_style
+        length = _cell_len(line)
+        if length <= width:
+            segments = [Segment(text, self._style(style)) for text, style in line if text]
+            if length < width:
+                segments.append(Segment(" " * (width - length), base))
+            return [Strip(segments, width)]
+        strips = self._wrapped.get((line, width))
         if strips is None:
             visual = visualize(self, as_text([line]))
-            blank = self.visual_style.rich_style
-            strips = [strip.adjust_cell_length(width, blank) for strip in
-                      Visual.to_strips(self, visual, width, None, self.visual_style)] or [
-                      Strip.blank(width, blank)]
-            self._rendered[line, width] = strips
+            strips = [strip.adjust_cell_length(width, base) for strip in
+                      Visual.to_strips(self, visual, width, None, self.visual_style)]
+            self._wrapped[line, width] = strips
         return strips
+
+    def _style(self, style: str) -> Style:
+        resolved = self._styles.get(style)
+        if resolved is None:
+            resolved = self.rich_style + Style.parse(style) if style else self.rich_style
+            self._styles[style] = resolved
+        return resolved
 
     def _lay_out(self, width: int) -> list[tuple[PanelLine, int]]:
         """Screen rows at `width`: (line, which of its wrapped parts)."""
@@ -101,7 +119,8 @@ class TextPanel(Widget):
 
     def notify_style_update(self) -> None:
         super().notify_style_update()
-        self._rendered.clear()          # drawn in the old colours (a new theme, CSS reloaded)
+        self._wrapped.clear()           # drawn in the old colours (a new theme, CSS reloaded)
+        self._styles.clear()
         self.refresh()
 
     def get_content_height(self, container, viewport, width: int) -> int:
@@ -116,4 +135,4 @@ class TextPanel(Widget):
             strips = self._strips(line, width)
             if part < len(strips):          # else laid out for another width: redrawn soon
                 return strips[part]
-        return Strip.blank(width, self.visual_style.rich_style)
+        return Strip.blank(width, self.rich_style)
