@@ -1,5 +1,5 @@
-"""Skeleton tracker speed: the compiled forest walk and mean shift against the numpy
-implementation they replace, on the same frames in the same run, one core.
+"""Skeleton tracker speed: the compiled forest walk, mean shift and segmentation passes
+against the numpy implementation they replace, on the same frames in the same run, one core.
 
     python bench/tracker.py [--frames 90] [--width 640] [--model M] [--body S] [--distance M]
                             [--budget-ms N] [--hog]
@@ -7,11 +7,11 @@ implementation they replace, on the same frames in the same run, one core.
 A validation walk (cmu_08_02, never trained on) rendered with Kinect noise, 2.5 m away (body
 seed 3, 1.49 m tall), the empty room first so the segmentation learns its background. Two
 trackers see every frame, one after the other: the tracker as it runs (`Tracker`) and the
-reference (`Tracker(reference=True)`: the numpy forest walk and mean shift, the
-implementation before the compiled one). Both are timed per frame (the whole update:
-segmentation, forest, prior, proposals, fit, filter), with the stages inside; the joints
-they give are compared. The process is pinned to one core, with one thread for numpy's
-BLAS and numba. The issue's target: a median of at most 8 ms per frame.
+reference (`Tracker(reference=True)`: the numpy forest walk, mean shift and segmentation
+passes, the implementation before the compiled ones). Both are timed per frame (the whole
+update: segmentation, forest, prior, proposals, fit, filter), with the stages inside and
+the rest; the joints they give are compared. The process is pinned to one core, with one
+thread for numpy's BLAS and numba. The issue's target: a median of at most 8 ms per frame.
 
 --budget-ms N: then a third run, the tracker with that budget (`Tracker(budget_ms=N)`);
 with --hog, while another process spins on the same core (the tracker gets about half of
@@ -161,9 +161,12 @@ def main() -> None:
     print(f"  reference (numpy, before) {ms(rt)}")
     print(f"  ratio {rm / fm:.2f}x faster (medians); target <= {TARGET_MS:g} ms: "
           f"{'met' if fm * 1e3 <= TARGET_MS else 'NOT met'}")
-    for name, s in (("compiled", fs), ("reference", rs)):
+    for name, s, total in (("compiled", fs, fm), ("reference", rs, rm)):
+        stages = {k: med(v) for k, v in s.times.items() if v}
+        rest = total - sum(stages.values())
         print(f"  inside, {name:9s} (median per frame): " + ", ".join(
-            f"{k} {med(v) * 1e3:.2f} ms" for k, v in s.times.items() if v))
+            f"{k} {v * 1e3:.2f} ms" for k, v in stages.items())
+            + f"; the rest (prior, sides, filter, glue) {rest * 1e3:.2f} ms")
     pa, sa = joints(fo)
     pb, sb = joints(ro)
     same = np.isnan(pa) == np.isnan(pb)

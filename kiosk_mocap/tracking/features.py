@@ -21,7 +21,7 @@ def person_depth(depth_mm: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(H, W) float32 metres: the person's depth, BACKGROUND_M everywhere else."""
     d = np.asarray(depth_mm, dtype=np.float32) * np.float32(0.001)
     ok = mask & (d > 0)
-    return np.where(ok, d, BACKGROUND_M).astype(np.float32)
+    return np.where(ok, d, BACKGROUND_M).astype(np.float32, copy=False)
 
 
 def flat_image(depth_m: np.ndarray) -> np.ndarray:
