@@ -91,13 +91,17 @@ def ms(values) -> str:
             f"p99 {np.percentile(v, 99):.2f}")
 
 
-def run(tracker, frames, current, stages) -> tuple[list[float], list]:
+def run(tracker, frames, current, stages, cpu=None) -> tuple[list[float], list]:
+    """Each frame's update: wall-clock times and the results; with `cpu` (a list), the
+    update's CPU time appended to it too."""
     times, out = [], []
     for f in frames:
         current[0] = stages
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         out.append(tracker.update(f))
         times.append(time.perf_counter() - t)
+        if cpu is not None:
+            cpu.append(time.thread_time() - c)
     return times, out
 
 
@@ -145,12 +149,12 @@ def main() -> None:
     for s in (fs, rs):
         for v in s.times.values():
             v.clear()
-    ft, rt, fo, ro = [], [], [], []
+    ft, rt, fo, ro, fc, rc = [], [], [], [], [], []
     for f in frames:                 # frame by frame, so that the machine's moments hit both
-        a, b = run(fast, [f], current, fs)
+        a, b = run(fast, [f], current, fs, fc)
         ft += a
         fo += b
-        a, b = run(ref, [f], current, rs)
+        a, b = run(ref, [f], current, rs, rc)
         rt += a
         ro += b
     med = statistics.median
@@ -161,6 +165,10 @@ def main() -> None:
     print(f"  reference (numpy, before) {ms(rt)}")
     print(f"  ratio {rm / fm:.2f}x faster (medians); target <= {TARGET_MS:g} ms: "
           f"{'met' if fm * 1e3 <= TARGET_MS else 'NOT met'}")
+    # on a busy machine the wall clock also counts the time other processes had the core
+    print(f"  CPU time per frame (the process's own, which a busy machine does not add to): "
+          f"compiled median {med(fc) * 1e3:.2f} ms, reference {med(rc) * 1e3:.2f} ms, "
+          f"ratio {med(rc) / med(fc):.2f}x")
     for name, s, total in (("compiled", fs, fm), ("reference", rs, rm)):
         stages = {k: med(v) for k, v in s.times.items() if v}
         rest = total - sum(stages.values())
