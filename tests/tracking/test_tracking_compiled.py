@@ -153,3 +153,11 @@ def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support,
                    compiled.part_weights):
         assert len(kernel.signatures) == 1, kernel.signatures
+
+
+def test_the_mean_shifts_exp_is_maths_to_the_last_place():
+    xs = np.concatenate([-np.geomspace(1e-12, 699.0, 1500), -np.linspace(0.0, 40.0, 1501)])
+    ours = np.array([compiled.exp_nonpositive(x) for x in xs])
+    exact = np.exp(xs)
+    assert (np.abs(ours - exact) <= np.spacing(exact)).all()       # one unit, at most
+    assert compiled.exp_nonpositive(-701.0) == 0.0 and compiled.exp_nonpositive(0.0) == 1.0
