@@ -271,10 +271,15 @@ def main(argv=None) -> int:
             service.terminate()
             service.wait(20)
     print(f"kiosk-mocap tui at {cols}x{rows}, {args.seconds:g} s a run, load {os.getloadavg()[0]:.1f}")
-    print(f"{'run':<14}{'KB/s':>9}{'CPU %':>8}{'live fps':>10}{'updates/s':>11}{'service fps':>13}")
+    # CPU ms an update: what one screen update costs, which a busy machine (fewer updates)
+    # changes less than the CPU share.
+    print(f"{'run':<14}{'KB/s':>9}{'CPU %':>8}{'live fps':>10}{'updates/s':>11}"
+          f"{'CPU ms/update':>15}{'service fps':>13}")
     for name, r in results.items():
+        per_update = r["cpu_share"] * 1000 / r["updates_per_s"] if r["updates_per_s"] else 0.0
         print(f"{name:<14}{r['bytes_per_s'] / 1000:>9.1f}{r['cpu_share'] * 100:>8.1f}"
-              f"{r['live_fps']:>10.1f}{r['updates_per_s']:>11.1f}{r['service_fps']:>13.1f}")
+              f"{r['live_fps']:>10.1f}{r['updates_per_s']:>11.1f}{per_update:>15.1f}"
+              f"{r['service_fps']:>13.1f}")
     for name in environments:
         app, bare = results[name], results[name + " bare"]
         print(f"{name}: bytes {app['bytes_per_s'] / bare['bytes_per_s']:.2f}x the bare app's, "
@@ -285,6 +290,10 @@ def main(argv=None) -> int:
               ("live fps", ssh["live_fps"] >= TARGETS["live_fps"], f"{ssh['live_fps']:.1f} >= 8")]
     for what, ok, detail in checks:
         print(f"ssh target {what}: {'met' if ok else 'NOT met'} ({detail})")
+    if ssh["service_fps"] < PROFILES["ssh"].live_hz:
+        print(f"note: the service itself processed {ssh['service_fps']:.1f} frames/s, fewer than "
+              f"the {PROFILES['ssh'].live_hz:g} the SSH profile asks for: the machine was too busy "
+              "for these figures (run it on a quiet one)")
     return 0 if all(ok for _, ok, _ in checks) else 1
 
 

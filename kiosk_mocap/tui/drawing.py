@@ -150,9 +150,7 @@ def draw_skeleton(canvas: Canvas, points: np.ndarray, states: np.ndarray, plain:
     pixel line would vanish into the silhouette's blocks.
     """
     starts, ends = _bones(points, states)
-    if not plain:
-        draw_lines(canvas.pixels, starts, ends, Code.BONE)
-    else:
+    if plain:
         for a, b in zip(starts, ends):
             clipped = clip_segment((a[0], a[1] / 2), (b[0], b[1] / 2), canvas.cols,
                                    canvas.rows_count)
@@ -163,6 +161,8 @@ def draw_skeleton(canvas: Canvas, points: np.ndarray, states: np.ndarray, plain:
             xs, ys = sample_line(x0, y0, x1, y1)
             for x, y in zip(xs.tolist(), ys.tolist()):
                 canvas.put_glyph(y, x, char, Code.BONE)
+    else:
+        draw_lines(canvas.pixels, starts, ends, Code.BONE)
     markers = {TrackingState.TRACKED: glyphs.tracked, TrackingState.INFERRED: glyphs.inferred,
                TrackingState.NOT_TRACKED: glyphs.not_tracked}
     for joint, (x, y) in enumerate(points):

@@ -7,8 +7,8 @@ import pytest
 
 from kiosk_mocap.skeleton import JOINT_COUNT, JOINT_INDEX, TrackingState
 from kiosk_mocap.tui.cells import UNICODE, VT, Canvas
-from kiosk_mocap.tui.drawing import (clip_segment, draw_disc, draw_line, draw_skeleton, draw_spheres,
-                                     line_glyph, paint_mask, sample_line)
+from kiosk_mocap.tui.drawing import (clip_segment, draw_disc, draw_line, draw_lines, draw_skeleton,
+                                     draw_spheres, line_glyph, paint_mask, sample_line)
 from kiosk_mocap.tui.palette import Code
 
 
@@ -28,6 +28,17 @@ def test_a_line_off_the_grid_is_clipped_and_a_nan_end_draws_nothing():
     assert grid[1].tolist() == [7, 7, 7, 7] and grid.sum() == 28
     draw_line(grid, (0, 0), (np.nan, 3), 9)
     assert not (grid == 9).any()
+
+
+def test_several_segments_drawn_at_once_by_hand():
+    grid = np.zeros((4, 6), np.uint8)
+    # Across the top; down column 5 (y 3.5, 2.675, 1.85, 1.025, 0.2); a NaN end: nothing.
+    draw_lines(grid, np.array([[0, 0], [5.5, 3.5], [-2, 1]]),
+               np.array([[3, 0], [5.5, 0.2], [np.nan, 1]]), 1)
+    assert grid.tolist() == [[1, 1, 1, 1, 0, 1],
+                             [0, 0, 0, 0, 0, 1],
+                             [0, 0, 0, 0, 0, 1],
+                             [0, 0, 0, 0, 0, 1]]
 
 
 def test_segments_are_clipped_to_the_box_by_hand():
