@@ -4,11 +4,10 @@ repaints its own rows only.
 Panels say what they show as lines of `(text, style)` pieces, plain tuples compared by
 value: the status panel's fps changes every frame and repaints one row. A line is drawn as
 one segment per piece in the piece's Rich style over the panel's own, which is what
-Textual's text rendering makes of it, without its cost per line. (A panel of one widget per
-line, as this was, cost Textual a pass over every one of them whenever anything beside the
-live view changed, and rendered each changed line's text afresh: over SSH most of the app's
-CPU.) A line wider than the panel wraps, as a Static's text would, through Textual's own
-text rendering.
+Textual's text rendering makes of it, without its cost per line. (One widget per line costs
+Textual a pass over every one of them whenever anything beside the live view changes, and
+renders each changed line's text afresh: a large part of the app's CPU over SSH.) A line
+wider than the panel wraps, as a Static's text would, through Textual's own text rendering.
 """
 
 from __future__ import annotations
