@@ -17,8 +17,9 @@ before its children) and decides each joint:
   else, while the joint was seen in the last `max_stale` frames, its offset to its parent
   from the previous frame (the previous frame as the prior), stretched to the learned bone
   length; after that, or with no previous frame, its proposal however uncertain (so a joint
-  is never stuck on a stale prior).
-- **NotTracked** — nothing to go on, the joint lies outside the view (outside the image
+  is never stuck on a stale prior); with no proposal at all (none of its parts seen, as a
+  hand behind the body), its offset to its parent when it was last given.
+- **NotTracked** — nothing to go on (never given yet), the joint lies outside the view (outside the image
   or nearer than 0.4 m / beyond 4.5 m), or it is a leg's and the silhouette ends too near
   below HipCenter to hold it (a desk or the bottom of the image cuts the person off at the
   waist: `FitConfig.knee_room`).
@@ -213,6 +214,7 @@ class SkeletonFit:
         self.earlier: np.ndarray | None = None               # the frame before previous
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
         self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
+        self.offsets = np.full((JOINT_COUNT, 3), np.nan)    # to the parent, when last given
         self._last_proposals = np.full((2, JOINT_COUNT, 3), np.nan)   # previous, the one before
         self._heights: list[np.ndarray] = []     # the torso's heights, last whole frames
 
@@ -388,6 +390,7 @@ class SkeletonFit:
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)
         learned = np.array([len(s) >= c.learn_frames for s in self._samples])
+        guessed = np.zeros(JOINT_COUNT, bool)
         lo, hi = c.length_ratio
         for j in range(JOINT_COUNT):
             p = PARENTS[j]
@@ -428,15 +431,23 @@ class SkeletonFit:
                 pos[j] = pos[p] + offset
             elif have[j]:
                 pos[j] = prop[j]
+            elif np.isfinite(self.offsets[j, 0]):
+                # nothing of it seen for a while (a hand behind the body or in front of it):
+                # where it last was from its parent, as a Kinect SDK infers a hidden joint
+                pos[j], guessed[j] = pos[p] + self.offsets[j], True
             else:
                 continue
             states[j] = TrackingState.INFERRED
         states[~self._in_view(pos)] = TrackingState.NOT_TRACKED
         states[self._no_room_for_legs(pos, lowest_row)] = TrackingState.NOT_TRACKED
         pos[states == _NOT_TRACKED] = np.nan
+        given = (states > 0) & (states[np.maximum(PARENTS, 0)] > 0) & (PARENTS >= 0)
+        self.offsets[given] = pos[given] - pos[PARENTS[given]]
         self._learn(pos, states)
         self._note_heights(pos, states, up, head_cut)
         self.stale = np.where(states == _TRACKED, 0, self.stale + 1)
+        # a guess is no prior for the next frame (its second choices, its offset)
+        self.stale[guessed] = np.maximum(self.stale[guessed], c.max_stale)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
         return pos, self._reported(states, prop, conf)

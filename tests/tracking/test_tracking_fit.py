@@ -73,6 +73,33 @@ def test_missing_joint_is_inferred_from_the_previous_frame(walk):
     assert np.linalg.norm(pos[h] - walk[10][h]) < 0.1
 
 
+def test_a_joint_unseen_for_long_stays_where_it_was_from_its_parent(walk):
+    """A hand none of whose pixels are seen (behind the body) for longer than the previous
+    frame's prior lasts is still given, Inferred, at its last offset from the wrist; a joint
+    never seen is not."""
+    fit = _fit()
+    for k in range(10):
+        fit.update(walk[k], np.full(20, 0.01))
+    h, w = JOINT_INDEX["HandLeft"], JOINT_INDEX["WristLeft"]
+    last = walk[9][h] - walk[9][w]
+    conf = np.full(20, 0.01)
+    conf[h] = 0.0
+    for k in range(10, 10 + 3 * fit.config.max_stale):
+        prop = walk[k].copy()
+        prop[h] = np.nan
+        pos, st = fit.update(prop, conf)
+        assert st[h] == I
+    np.testing.assert_allclose(pos[h], walk[k][w] + last, atol=1e-9)
+    # the guess is no prior: seen again, the hand goes where its parts are
+    pos, st = fit.update(walk[k + 1], np.full(20, 0.01))
+    np.testing.assert_allclose(pos[h], walk[k + 1][h])
+    fresh = _fit()
+    prop = walk[0].copy()
+    prop[h] = np.nan
+    pos, st = fresh.update(prop, conf)
+    assert st[h] == N and np.isnan(pos[h]).all()
+
+
 def test_bad_bone_length_or_jump_is_not_tracked(walk):
     fit = _fit()
     for k in range(20):
