@@ -10,21 +10,24 @@ the live TakeWriter, then, in the same run:
   profile, each file written atomically and fsynced as `convert -o` writes it) for every take,
   one after another in a fresh process (as a worker's job runs), into a plain folder: the work
   a convert job does and nothing around it. Direct passes alternate with 1-worker passes
-  (`--rounds`, default 2: direct, 1 worker, direct, 1 worker, direct), and each 1-worker pass is
-  set against the mean of the two direct passes either side of it, so that a machine that gets
-  busier or quieter during the run does not count as queue overhead.
-- queue, 1 worker and 2 workers: `kiosk-mocap worker` processes on a fresh SQLite queue, already
+  (`--rounds`, default 2: direct, then each round 1 worker, 2 workers, direct), and each
+  1-worker pass is set against the mean of the two direct passes either side of it, so that a
+  machine that gets busier or quieter during the run does not count as queue overhead.
+- queue, 1 worker and 2 workers (the speed-up: each round's two passes, one after the other):
+  `kiosk-mocap worker` processes on a fresh SQLite queue, already
   started; every take handed over with `take_finished` (as the capture service does), timed until
   the ledger says every job is done (each result stored, the take's folder published whole with
   its manifest, durable on the disk).
 
 The queue's overhead is what a job costs beyond that direct conversion: planning it, the
 ledger, taking the message, hashing the outputs, the manifest, the barrier that makes the
-folder durable and the renames. It is printed two ways: end to end, (1-worker total - direct
-total) / takes; and paired within each job, the job's time in the worker minus its own
-conversion (the build, timed by the worker) plus the median gap between one job's end and the
-next one's start in a worker, which no change in the machine's load can fake. The target
-(under 5% of a direct conversion) is checked on the end-to-end figure. Also printed: jobs per
+folder durable and the renames. It is printed three ways: end to end across passes, each
+1-worker total against the direct passes either side; end to end within each 1-worker pass,
+its wall time less the conversions its jobs ran (timed by the worker), which counts all the
+queue adds to the wall time (handing over, pick-up, bookkeeping, gaps) and, measured in the
+same pass as the conversions, is not moved by the machine getting faster or slower between
+passes (these machines' speed drifted by 1.7x within one run); and paired within each job,
+the job's time in the worker minus its own conversion plus the median gap between jobs. Also printed: jobs per
 second and the speed-up of the second worker (target at least 1.7x on 2 cores), with the load
 average before and after.
 """
@@ -137,10 +140,13 @@ def through_queue(paths: list[Path], spool: Path, workdir: Path, workers: int, p
         start = time.time()
         for path in paths:
             take_finished(None, spool, path)
+        handed_over = time.time()
         _wait(lambda: all(r["state"] == "done" for r in jobs.queue.records()), 3600, interval=0.25)
         records = jobs.queue.records()
         bad = [r for r in records if r["state"] != "done"]
         assert not bad and len(records) == len(paths), bad[:3]
+        for r in records:
+            r["during_handover"] = r["started_at"] < handed_over
         pickup = min(r["started_at"] for r in records) - start
         return max(r["finished_at"] for r in records) - start, records, pickup
     finally:
@@ -204,14 +210,16 @@ def main() -> int:
         # the run does not count as queue overhead
         directs = [direct(paths, args.profiles, workdir / "direct0")]
         print(f"direct:    {directs[0][0]:7.1f} s  (load {load()})")
-        ones = []
+        ones, twos = [], []
         for r in range(args.rounds):
             ones.append(through_queue(paths, spool, workdir, 1, args.profiles, f"one{r}"))
             print(f"1 worker:  {ones[-1][0]:7.1f} s  (load {load()})")
+            twos.append(through_queue(paths, spool, workdir, 2, args.profiles, f"two{r}"))
+            print(f"2 workers: {twos[-1][0]:7.1f} s  (load {load()})")
             directs.append(direct(paths, args.profiles, workdir / f"direct{r + 1}"))
             print(f"direct:    {directs[-1][0]:7.1f} s  (load {load()})")
-        two, two_jobs, _ = through_queue(paths, spool, workdir, 2, args.profiles, "two")
-        print(f"2 workers: {two:7.1f} s  (load {load()})")
+        two = statistics.mean(total for total, _, _ in twos)
+        two_jobs = [r for _, records, _ in twos for r in records]
         n = len(paths)
         direct_total = statistics.mean(d[0] for d in directs)
         direct_all = [t for d in directs for t in d[1]]
@@ -234,15 +242,33 @@ def main() -> int:
               f"either side): {overhead * 1000:.1f} ms, {overhead / (direct_total / n) * 100:.1f}% of "
               f"a direct conversion (target under 5%); passes: "
               + ", ".join(f"{e / n * 1000:.1f}" for e in paired_ends) + " ms")
+        around = statistics.mean((total - sum(r["build_s"] for r in records)) / n
+                                 for total, records, _ in ones)
+        print(f"  within each 1-worker pass: its wall time less its jobs' own conversions "
+              f"(timed by the worker), {around * 1000:.1f} ms a job, "
+              f"{around / direct_each * 100:.1f}% of the median direct conversion (the handing "
+              f"over, the pick-up, every job's bookkeeping and the gaps between jobs: what the "
+              f"queue adds to the wall time, measured in the same pass as the conversions)")
         print(f"  paired, within each job: {inside * 1000:.1f} ms in the job beside its conversion "
               f"+ {gap * 1000:.1f} ms between jobs = {(inside + gap) * 1000:.1f} ms, "
               f"{(inside + gap) / direct_each * 100:.1f}% of the median direct conversion")
+        direct_by_take = {p.stem: statistics.mean(d[1][i] for d in directs) for i, p in enumerate(paths)}
+        for when, during in (("while this process was still handing takes over (hashing each)", True),
+                             ("after", False)):
+            ratios = [r["build_s"] / direct_by_take[r["take"]["id"]] for r in one_jobs
+                      if r["during_handover"] == during]
+            if ratios:
+                print(f"  a job's conversion in the worker against the same take's direct one, "
+                      f"{when}: median {statistics.median(ratios):.3f}x ({len(ratios)} jobs)")
         for r, (_, records, pickup) in enumerate(ones):
             builds = sum(x["build_s"] for x in records)
             print(f"  1-worker pass {r + 1}: first job started {pickup * 1000:.0f} ms after the first "
                   f"take was handed over; its conversions took {builds:.1f} s in the worker "
                   f"against {(directs[r][0] + directs[r + 1][0]) / 2:.1f} s direct")
-        print(f"speed-up of the second worker: {one / two:.2f}x (target at least 1.7x on 2 cores)")
+        speedups = [a[0] / b[0] for a, b in zip(ones, twos)]
+        print(f"speed-up of the second worker: {statistics.mean(speedups):.2f}x (each round's 1-worker "
+              f"pass against the 2-worker pass right after it: "
+              f"{', '.join(f'{x:.2f}' for x in speedups)}; target at least 1.7x on 2 cores)")
         print(f"load average after: {load()}")
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
