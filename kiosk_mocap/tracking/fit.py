@@ -19,10 +19,10 @@ before its children) and decides each joint:
   length; after that, or with no previous frame, its proposal however uncertain (so a joint
   is never stuck on a stale prior); with no proposal at all (none of its parts seen, as a
   hand behind the body), its offset to its parent when it was last given.
-- **NotTracked** — nothing to go on (never given yet), the joint lies outside the view (outside the image
-  or nearer than 0.4 m / beyond 4.5 m), or it is a leg's and the silhouette ends too near
-  below HipCenter to hold it (a desk or the bottom of the image cuts the person off at the
-  waist: `FitConfig.knee_room`).
+- **NotTracked** — nothing to go on (never given yet), the joint lies outside the view
+  (outside the image or nearer than 0.4 m / beyond 4.5 m), or it is a leg's and the
+  silhouette ends too near below HipCenter to hold it (a desk or the bottom of the image
+  cuts the person off at the waist: `FitConfig.knee_room`).
 
 Before the walk, where the top of the view cuts the person's head or torso off, the torso
 joints are kept from falling below their height in the last whole frames
