@@ -286,9 +286,11 @@ def test_auto_mode_records_a_visit_from_standing_still_to_leaving(service):
         record = sidecar.read_sidecar(service.spool / event["path"])
         assert record["meta"]["capture"]["auto"] is True
     assert first["id"] != second["id"]
-    # the take begins with the person standing in the middle and ends with them gone or on
-    # their way out of the view's side
-    take = read_take(service.spool / first["path"])
+    # the second take (auto mode was on for the whole of that visit; the first may have been
+    # switched on late in a stand, so its countdown can end as the person starts to leave)
+    # begins with the person standing in the middle and ends with them gone or on their way out
+    # of the view's side
+    take = read_take(service.spool / second["path"])
     hip = take.positions[:, JOINT_INDEX["HipCenter"]]
     seen = take.states[:, JOINT_INDEX["HipCenter"]] != TrackingState.NOT_TRACKED
     assert abs(hip[seen][0, 0]) < 0.3
