@@ -310,7 +310,7 @@ class CaptureService:
     def _on_frame(self, frame) -> None:
         arrived = frame.arrived_s or time.monotonic()
         t0 = time.monotonic()
-        tracked = self.tracker.update(frame.mm)
+        tracked = self.tracker.update(frame.mm, frame.time_s)
         now = time.monotonic()
         self.track_times.append(now - t0)
         self.frames += 1

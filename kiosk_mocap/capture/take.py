@@ -41,7 +41,7 @@ def capture_take(kinect: Kinect, tracker: Tracker, frames: int, when_full: str =
     with kinect.start_depth(when_full=when_full) as stream:
         for k in range(frames):
             frame = stream.read(timeout=timeout_s)
-            tracked = tracker.update(frame.mm)
+            tracked = tracker.update(frame.mm, frame.time_s)
             times[k] = frame.time_s
             seen = tracked.states != TrackingState.NOT_TRACKED
             smoothed[k][seen] = tracked.smoothed[seen]

@@ -34,7 +34,8 @@ view cuts the torso off), and the hips to their height below it.
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
 reported Tracked only with `report_confidence_m2` of supporting surface, where the two
-previous frames' proposals, moving on at their speed, put it (within `report_step_m`);
+previous frames' proposals, moving on at their speed, put it (within `report_step_m` a
+sensor frame period since the last update: a service that skips frames looks farther);
 HipCenter also where Spine and ShoulderCenter are; the hips (no body part of their own,
 placed from HipCenter) only with HipCenter. The rest are reported Inferred, at the same
 positions.
@@ -170,7 +171,9 @@ class FitConfig:
     # proposals say it should be by now (moving on at the same speed: a walking person's
     # joints move several cm a frame; a one-frame mislabel or side swap rarely lands where
     # the motion was heading); chosen on the development motions (docs/tracking.md,
-    # "Tracked means right")
+    # "Tracked means right"); the window grows with the frame periods since the last update
+    # (`update`'s frames: a busy service that tracks every third frame looks three times as
+    # far; a fixed window there left 0.68 of the right joints reported Tracked, against 0.87)
     report_confidence_m2: float = 0.002
     report_step_m: float = 0.10
     # another mode of a joint's parts (`SkeletonFit._second_choice`) needs this share of the
@@ -216,6 +219,7 @@ class SkeletonFit:
         self.stale = np.zeros(JOINT_COUNT, np.int64)     # frames since last Tracked
         self.offsets = np.full((JOINT_COUNT, 3), np.nan)    # to the parent, when last given
         self._last_proposals = np.full((2, JOINT_COUNT, 3), np.nan)   # previous, the one before
+        self._gap = 1.0          # sensor frame periods between the last two updates
         self._heights: list[np.ndarray] = []     # the torso's heights, last whole frames
 
     def lose(self) -> None:
@@ -358,7 +362,8 @@ class SkeletonFit:
     def update(self, proposals: np.ndarray, confidence: np.ndarray,
                candidates: np.ndarray | None = None, candidate_share: np.ndarray | None = None,
                up: np.ndarray | None = None, top_cut_m: float = 0.0,
-               lowest_row: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+               lowest_row: int | None = None, frames: float = 1.0
+               ) -> tuple[np.ndarray, np.ndarray]:
         """proposals (20, 3) (nan where none), confidence (20,) -> positions (20, 3),
         states (20,) uint8. candidates (20, K, 3) and candidate_share (20, K): every mode
         of each joint's parts and its density against the densest (`Proposals.candidates`),
@@ -366,7 +371,8 @@ class SkeletonFit:
         (3,): the floor's unit normal, camera space, when known; top_cut_m: how wide the
         top of the view crosses the person in this frame (`features.top_cut_width`; see
         `head_cut_m`, `torso_cut_m`); lowest_row: the lowest image row of the person's
-        silhouette (see `knee_room`)."""
+        silhouette (see `knee_room`); frames: sensor frame periods since the last update
+        (more than 1 when the caller skipped frames, see `ahead`)."""
         c = self.config
         prop = np.array(proposals, dtype=np.float64)
         conf = np.array(confidence, dtype=np.float64)
@@ -450,7 +456,9 @@ class SkeletonFit:
         self.stale[guessed] = np.maximum(self.stale[guessed], c.max_stale)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
-        return pos, self._reported(states, prop, conf)
+        reported = self._reported(states, prop, conf, frames)
+        self._gap = frames
+        return pos, reported
 
     def _no_room_for_legs(self, pos: np.ndarray, lowest_row: int | None) -> np.ndarray:
         """(20,) the leg joints for which the silhouette leaves no room below HipCenter."""
@@ -472,21 +480,29 @@ class SkeletonFit:
                 out[[ankle, foot]] = True
         return out
 
-    def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray
-                  ) -> np.ndarray:
+    def ahead(self, frames: float) -> float:
+        """How many of the last step's lengths of time a frame `frames` sensor periods after
+        the previous one lies ahead of it: 1 at any steady rate, 3 for a frame that comes
+        three periods after two consecutive ones."""
+        return frames / self._gap
+
+    def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
+                  frames: float = 1.0) -> np.ndarray:
         """The states to report: Tracked only for a proposal with `report_confidence_m2` of
         support where the two previous frames' proposals, moving on at their speed, predict
-        it (within `report_step_m`); HipCenter, placed below Spine (`_pelvis_below_spine`),
+        it (within `report_step_m` for each of the `frames` periods since the last update);
+        HipCenter, placed below Spine (`_pelvis_below_spine`),
         also where Spine and ShoulderCenter are reported Tracked; the hips, placed from
         HipCenter, only with it. Other Tracked joints are reported Inferred (their positions
         are the same)."""
         c = self.config
         last, before = self._last_proposals
-        predicted = 2.0 * last - before                                 # nan: not both seen
+        predicted = last + self.ahead(frames) * (last - before)         # nan: not both seen
         step = np.linalg.norm(prop - predicted, axis=1)
+        window = c.report_step_m * max(1.0, frames)
         self._last_proposals = np.stack([prop, last])
         tracked = states == TrackingState.TRACKED
-        sure = tracked & (conf >= c.report_confidence_m2) & (step <= c.report_step_m)
+        sure = tracked & (conf >= c.report_confidence_m2) & (step <= window)
         sure[_HIP_CENTER] |= tracked[_HIP_CENTER] & sure[_SPINE] & sure[_SHOULDER_CENTER]
         sure[DERIVED] &= sure[_HIP_CENTER]
         out = states.copy()

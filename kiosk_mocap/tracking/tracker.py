@@ -12,6 +12,9 @@ where they lie across the torso; the `SkeletonFit` assembles the skeleton with i
 states; the SDK's joint filter smooths it. The torso's push-in is scaled to the person's
 pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tracked at
 320x240 (every other pixel and row), as the Kinect SDK tracked skeletons on 320x240 depth.
+Told when each frame was taken (`Tracker.update`'s time_s), what the last frames predict
+(the prior, the window a Tracked joint is reported in) looks as far ahead as the frames are
+apart: a busy service skips frames.
 """
 
 from __future__ import annotations
@@ -30,11 +33,13 @@ from .budget import FULL_SEEDS, FrameBudget
 from .features import BACKGROUND_M, person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit, resolve_sides
 from .model import TrackerModel
-from .prior import predict, skeleton_prior
+from .prior import LEAD, predict, skeleton_prior
 from .proposals import PAIR_RIGHT, PAIRS, propose, quantiles
 from .segmentation import Segmenter
 from .smoothing import PRESETS, JointFilter, SmoothParameters
 
+FRAME_S = 1 / 30           # the sensor's frame period
+MAX_GAP_FRAMES = 10.0
 
 # The joints whose push-in scales with the person's pelvis width: the torso's, all of them,
 # so that the line of the trunk, which places HipCenter (`SkeletonFit._pelvis_below_spine`),
@@ -100,6 +105,7 @@ class Tracker:
         if not reference:
             self.model.warm_up()
         self._person = 0
+        self._last_time: float | None = None
         self._pelvis_widths: list[float] = []     # this person's, learned as bone lengths
         self.width_frames = 300
         self.min_width_frames = 15
@@ -159,17 +165,31 @@ class Tracker:
             d = d[::2, ::2]
         return np.ascontiguousarray(d, dtype=np.uint16)
 
-    def update(self, depth_mm: np.ndarray) -> TrackedFrame:
+    def update(self, depth_mm: np.ndarray, time_s: float | None = None) -> TrackedFrame:
+        """Track one frame. time_s: when the sensor took it (seconds, any origin, e.g.
+        `DepthFrame.time_s`); a caller that skips frames (a busy service) gives it, so that
+        what the last frames predict (the prior, the reporting window) looks as far ahead
+        as the frames are apart. Without it, frames are taken as consecutive."""
+        frames = self._frames_since(time_s)
         if self.budget is None:
-            return self._update(depth_mm)
+            return self._update(depth_mm, frames)
         self.max_points, self.seeds = self.budget.work()
         start = time.perf_counter()
         try:
-            return self._update(depth_mm)
+            return self._update(depth_mm, frames)
         finally:
             self.budget.after(time.perf_counter() - start)
 
-    def _update(self, depth_mm: np.ndarray) -> TrackedFrame:
+    def _frames_since(self, time_s: float | None) -> float:
+        """Sensor frame periods from the last frame tracked to this one: 1 without times; at
+        least half a period (a clock that stepped back) and at most `MAX_GAP_FRAMES` (a gap
+        that long predicts nothing)."""
+        last, self._last_time = self._last_time, time_s
+        if time_s is None or last is None:
+            return 1.0
+        return min(max((time_s - last) / FRAME_S, 0.5), MAX_GAP_FRAMES)
+
+    def _update(self, depth_mm: np.ndarray, frames: float = 1.0) -> TrackedFrame:
         d = self.tracking_frame(depth_mm)
         seg = self.segmenter.update(d)
         nan = np.full((JOINT_COUNT, 3), np.nan)
@@ -188,7 +208,8 @@ class Tracker:
             return TrackedFrame(nan, none, nan.copy(), seg.players, seg.tracked, 0)
         top_cut = top_cut_width(mask, d, self.intrinsics.fx)
         points, probs, step = self.classify(d, mask, top_cut)
-        probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier))
+        probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier,
+                                                      LEAD * self.fit.ahead(frames)))
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, self.push_m(), m.bandwidth,
                         m.blend, seeds=self.seeds, reference=self.reference)
@@ -200,7 +221,7 @@ class Tracker:
         up = None if floor is None else np.asarray(floor.normal, dtype=np.float64)
         positions, states = self.fit.update(sided, conf, props.candidates,
                                             props.candidate_share, up, top_cut,
-                                            int(np.flatnonzero(mask.any(axis=1))[-1]))
+                                            int(np.flatnonzero(mask.any(axis=1))[-1]), frames)
         if self.filter is not None:
             smoothed = self.filter.update(np.nan_to_num(positions), states)
             smoothed[states == TrackingState.NOT_TRACKED] = np.nan

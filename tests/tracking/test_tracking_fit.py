@@ -341,6 +341,35 @@ def test_reported_tracked_needs_support_and_a_predictable_place(walk):
     assert st[hc] == I and (st[DERIVED] == I).all() and st[JOINT_INDEX["Spine"]] == T
 
 
+
+def test_a_fit_given_the_frames_skipped_predicts_as_far_ahead(walk):
+    """A busy service tracks every frame it can: the periods between its frames come 1, 3, 2...
+    A person walking sideways at 2 m/s moves 6.7 cm a period: told the periods, the fit's
+    prediction lands where they are (all Tracked); taken as consecutive, a frame three periods
+    on is 13 cm past where the last step points, beyond the 10 cm window (reported Inferred)."""
+    gaps = [1, 1, 1, 3, 1, 2, 3, 1, 1, 3]
+    at = np.cumsum([0] + gaps)
+    # one pose, sliding from 0.8 m left of the view's centre to 0.6 m right of it
+    x = -0.8 + 2.0 / 30 * at
+    moving = walk[:1] + np.stack([x, 0 * x, 0 * x], axis=1)[:, None, :]
+    told, untold = _fit(), _fit()
+    for k, x in enumerate(moving):
+        frames = float(gaps[k - 1]) if k else 1.0
+        _, st_told = told.update(x, np.full(20, 0.01), frames=frames)
+        _, st_untold = untold.update(x, np.full(20, 0.01))
+        if k >= 2:
+            assert (st_told[SEEN] == T).all(), k
+        if k >= 2 and frames == 3 and gaps[k - 2] == 1:
+            assert (st_untold[SEEN] == I).all(), k
+    # and the window grows with the periods: 11 cm off the prediction after three periods is
+    # Tracked, as 3 cm after one would be; after one period it is not (the test above)
+    hd = JOINT_INDEX["Head"]
+    last = moving[-1] + np.array([3 * 2.0 / 30, 0.0, 0.0])
+    prop = last.copy()
+    prop[hd] += [0.0, 0.11, 0.0]
+    _, st = told.update(prop, np.full(20, 0.01), frames=3.0)
+    assert st[hd] == T and (st[SEEN] == T).all()
+
 def _pairs():
     from kiosk_mocap.tracking.proposals import PAIR_RIGHT, PAIRS
     return PAIRS, PAIR_RIGHT
