@@ -108,69 +108,103 @@ def exp_nonpositive(x):
 
 
 @_jit
-def forest_probabilities(image, rows, cols, scale, table, float_table, pool, roots,
-                         leaf_probs, background):
+def framed_image(image, background):
+    """The image (H, W) float32 with a border of `background` one pixel wide, as one row
+    of (H + 2) * (W + 2): what `forest_probabilities` probes."""
+    h, w = image.shape
+    stride = w + 2
+    framed = np.empty((h + 2) * stride, np.float32)
+    for c in range(stride):
+        framed[c] = background
+        framed[(h + 1) * stride + c] = background
+    for r in range(h):
+        at = (r + 1) * stride
+        framed[at] = background
+        for c in range(w):
+            framed[at + 1 + c] = image[r, c]
+        framed[at + w + 1] = background
+    return framed
+
+
+@_jit
+def forest_probabilities(framed, height, rows, cols, focal, table, float_table, pool, roots,
+                         leaf_probs, feature_bits):
     """(N, classes) float32: the mean over the trees of the leaf distribution each pixel
-    reaches. table: `Forest.walk_table`, float_table the same memory as float32; pool
-    (F, 4) float32 offsets; image (H, W) float32 as `features.person_depth`, read as
-    `background` off it; scale as `features.pixel_scale`.
+    reaches. framed: the image (`framed_image`, `height` rows inside its border), as
+    `features.person_depth`; table: `Forest.walk_table`, float_table the same memory as
+    float32; pool (F, 4) float32 offsets; each pixel's scale is focal / its depth, in
+    float32 as `features.pixel_scale`.
 
     The walk goes one level of one tree at a time for all the pixels still in it, and asks
     for each pixel's next node as soon as it knows it: by the time the level comes back to
     that pixel its node has arrived from memory (a pixel's next node depends on its last,
-    so walking one pixel to its leaf would wait for every fetch in turn). The image is
-    read from a copy with a border of `background` one pixel wide, a probe off the image
-    clamped onto the border: no branch per probe. Indices are unsigned, which spares numba
-    the wrap-around of negative ones at every read."""
+    so walking one pixel to its leaf would wait for every fetch in turn). The leaf rows are
+    asked for in the same way and added up once the tree is done. A probe lands in the
+    image's border when it is off the image: a coordinate off either end wraps, unsigned,
+    above the far border and is clamped onto it, one comparison a coordinate. The child is
+    chosen by arithmetic, not a branch (which would guess wrong half the time)."""
     n = rows.shape[0]
     classes = leaf_probs.shape[1]
     out = np.zeros((n, classes), np.float32)
-    h, w = image.shape
-    stride = w + 2
-    framed = np.full((h + 2) * stride, background, np.float32)
-    for r in range(h):
-        for c in range(w):
-            framed[(r + 1) * stride + c + 1] = image[r, c]
-    nodes = table.reshape(-1)                      # 4 int32 a node
+    stride = framed.shape[0] // (height + 2)
+    words = table.reshape(-1)                      # 2 int32 a node
     thresholds = float_table.reshape(-1)
     offsets = pool.reshape(-1)                     # 4 float32 a feature
-    u1, u2, u3, u4 = np.uint64(1), np.uint64(2), np.uint64(3), np.uint64(4)
-    last_row, last_col = np.int64(h), np.int64(w)
-    node = np.empty(n, np.uint64)
-    alive = np.empty(n, np.uint64)
+    leaf_mask = np.uint32((1 << feature_bits) - 1)
+    shift = np.uint32(feature_bits)
+    edge_row, edge_col = np.uint32(height + 1), np.uint32(stride - 1)
+    ustride = np.uint32(stride)
+    u1, u2, u3 = np.uint64(1), np.uint64(2), np.uint64(3)
+    # the pixels' framed coordinates and scales, and the walk's state, in 32 bits
+    row1 = np.empty(n, np.int32)
+    col1 = np.empty(n, np.int32)
+    scale = np.empty(n, np.float32)
+    for i in range(n):
+        row1[i], col1[i] = rows[i] + 1, cols[i] + 1
+        scale[i] = np.float32(focal) / framed[np.uint64(row1[i]) * ustride + col1[i]]
+    node = np.empty(n, np.uint32)
+    alive = np.empty(n, np.uint32)
+    leaf = np.empty(n, np.uint32)
+    second_half = leaf_probs[:, classes // 2:]     # a leaf row spans two cache lines
     for t in range(roots.shape[0]):
+        root = np.uint32(roots[t])
         for i in range(n):
-            node[i] = np.uint64(roots[t])
-            alive[i] = np.uint64(i)
+            node[i] = root
+            alive[i] = np.uint32(i)
         count = n
         while count > 0:
             kept = 0
             for a in range(count):
                 i = alive[a]
-                at = node[i] * u4
-                f = nodes[at + u1]
-                if f < 0:
-                    _prefetch_row(leaf_probs, nodes[at + u2])
+                at = np.uint64(node[i]) * u2
+                word = np.uint32(words[at + u1])
+                f = word & leaf_mask
+                if f == leaf_mask:
+                    leaf[i] = np.uint32(words[at])
+                    _prefetch_row(leaf_probs, leaf[i])
+                    _prefetch_row(second_half, leaf[i])
                     continue
-                r, c, s = rows[i], cols[i], scale[i]
-                # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`; a
-                # probe off the image lands on the border (row -1 or h, column -1 or w)
-                o = np.uint64(f) * u4
-                pr = min(max(r + np.int64(np.rint(offsets[o + u1] * s)), -1), last_row) + 1
-                pc = min(max(c + np.int64(np.rint(offsets[o] * s)), -1), last_col) + 1
-                u = framed[np.uint64(pr * stride + pc)]
-                pr = min(max(r + np.int64(np.rint(offsets[o + u3] * s)), -1), last_row) + 1
-                pc = min(max(c + np.int64(np.rint(offsets[o + u2] * s)), -1), last_col) + 1
-                v = framed[np.uint64(pr * stride + pc)]
-                # left (column 2) where the feature is <= the threshold, else right (3)
-                child = nodes[at + u2 + np.uint64(u - v > thresholds[at])]
+                r, c, s = row1[i], col1[i], scale[i]
+                # f = d(x + u / d(x)) - d(x + v / d(x)), as `features.probe_features`
+                o = np.uint64(f) * np.uint64(4)
+                pr = min(np.uint32(r + np.int32(np.rint(offsets[o + u1] * s))), edge_row)
+                pc = min(np.uint32(c + np.int32(np.rint(offsets[o] * s))), edge_col)
+                u = framed[pr * ustride + pc]
+                pr = min(np.uint32(r + np.int32(np.rint(offsets[o + u3] * s))), edge_row)
+                pc = min(np.uint32(c + np.int32(np.rint(offsets[o + u2] * s))), edge_col)
+                v = framed[pr * ustride + pc]
+                # left (the next node) where the feature is <= the threshold, else right
+                # (at its offset from the root: from this node, the walk runs slower)
+                left = node[i] + np.uint32(1)
+                go_right = np.uint32(0) - np.uint32(u - v > thresholds[at])
+                child = left ^ ((left ^ (root + (word >> shift))) & go_right)
                 _prefetch_row(table, child)
-                node[i] = np.uint64(child)
+                node[i] = child
                 alive[kept] = i
                 kept += 1
             count = kept
         for i in range(n):
-            p = np.uint64(nodes[node[i] * u4 + u2])
+            p = leaf[i]
             for k in range(classes):
                 out[i, k] += leaf_probs[p, k]
     trees = np.float32(roots.shape[0])
@@ -178,6 +212,48 @@ def forest_probabilities(image, rows, cols, scale, table, float_table, pool, roo
         for k in range(classes):
             out[i, k] /= trees
     return out
+
+
+@_jit
+def preorder_table(feature, threshold_bits, left, right, leaf, roots, feature_bits):
+    """`Forest.walk_table` and its roots: the nodes renumbered so that every split's left
+    child comes right after it (depth first, left before right), as scikit-learn numbers
+    them; each node one row of two int32: the threshold's bits and the feature with the
+    right child's offset from its tree's root above it, or at a leaf its row of
+    `leaf_probs` and the feature bits all set. The third value: -1, or an offset that does
+    not fit (a tree too large)."""
+    n = feature.shape[0]
+    leaf_mask = (1 << feature_bits) - 1
+    most = (1 << (32 - feature_bits)) - 1
+    table = np.empty((n, 2), np.int32)
+    new_roots = np.empty(roots.shape[0], np.int32)
+    stack = np.empty(n + 1, np.int64)
+    parent = np.full(n, -1, np.int64)          # the new number of a right child's parent
+    at = 0
+    for t in range(roots.shape[0]):
+        new_roots[t] = at
+        stack[0] = roots[t]
+        top = 1
+        while top > 0:
+            top -= 1
+            nd = stack[top]
+            if parent[nd] >= 0:                # a right child: its parent learns where
+                gap = at - new_roots[t]
+                if gap > most:
+                    return table, new_roots, gap
+                table[parent[nd], 1] |= np.int32(gap << feature_bits)
+            if feature[nd] < 0:
+                table[at, 0] = leaf[nd]
+                table[at, 1] = np.int32(leaf_mask)
+            else:
+                table[at, 0] = threshold_bits[nd]
+                table[at, 1] = np.int32(feature[nd])
+                parent[right[nd]] = at
+                stack[top] = right[nd]
+                stack[top + 1] = left[nd]
+                top += 2
+            at += 1
+    return table[:at], new_roots, -1
 
 
 @_jit
@@ -379,11 +455,11 @@ def warm_up() -> None:
     """Compile the kernels (or load them from numba's cache) on a tiny input, so the first
     real frame does not pay it."""
     one = np.zeros(1, np.int64)
-    table = np.array([[0, -1, 0, -1]], np.int32)            # one tree, one leaf
-    forest_probabilities(np.zeros((2, 2), np.float32), one, one, np.ones(1, np.float32),
-                         table, table.view(np.float32), np.zeros((1, 4), np.float32),
-                         np.zeros(1, np.int32),
-                         np.ones((1, 2), np.float32), np.float32(10.0))
+    table = np.array([[0, 1]], np.int32)                   # one tree, one leaf
+    framed = framed_image(np.ones((1, 1), np.float32), np.float32(10.0))
+    forest_probabilities(framed, 1, one, one, 1.0, table, table.view(np.float32),
+                         np.zeros((1, 4), np.float32), np.zeros(1, np.int32),
+                         np.ones((1, 2), np.float32), 1)
     mean_shift_rows(np.zeros((1, 3)), np.ones((1, 1)), np.ones(1), 2, 1, np.zeros(1), 48)
     support(np.zeros((1, 3)), np.ones((1, 1)), np.zeros((1, 1, 3)), np.ones(1))
     part = np.zeros((1, 1), np.float32)

@@ -37,6 +37,13 @@ def walk_thresholds(threshold: np.ndarray) -> np.ndarray:
     return thr
 
 
+@dataclass(frozen=True)
+class WalkTable:
+    table: np.ndarray           # (nodes, 2) int32, `compiled.preorder_table`
+    roots: np.ndarray           # (trees,) int32 rows of the table
+    feature_bits: int           # the feature's bits in a row's second word
+
+
 @dataclass
 class Forest:
     pool: np.ndarray            # (F, 4) float32 offsets (u_x, u_y, v_x, v_y)
@@ -103,34 +110,40 @@ class Forest:
             node[at] = nd
 
     def predict(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
-                focal: float) -> np.ndarray:
+                focal: float, framed: np.ndarray | None = None) -> np.ndarray:
         """(N, classes) float32 class probabilities: the mean of the trees' leaf
-        distributions."""
-        from .compiled import forest_probabilities
+        distributions. framed: `compiled.framed_image` of depth_m where the caller has it
+        (two forests on one image frame it once)."""
+        from .compiled import forest_probabilities, framed_image
         # contiguous arrays of fixed types: one compiled specialisation serves every call
         rows = np.ascontiguousarray(rows, dtype=np.int64)
         cols = np.ascontiguousarray(cols, dtype=np.int64)
-        depth_m = np.ascontiguousarray(depth_m, dtype=np.float32)
-        table = self.walk_table
-        return forest_probabilities(depth_m, rows, cols, pixel_scale(depth_m, rows, cols, focal),
-                                    table, table.view(np.float32), self.pool, self.roots,
-                                    self.leaf_probs, BACKGROUND_M)
+        if framed is None:
+            framed = framed_image(np.ascontiguousarray(depth_m, dtype=np.float32),
+                                  BACKGROUND_M)
+        walk = self.walk_table
+        return forest_probabilities(framed, depth_m.shape[0], rows, cols, float(focal),
+                                    walk.table, walk.table.view(np.float32), self.pool,
+                                    walk.roots, self.leaf_probs, walk.feature_bits)
 
     @cached_property
-    def walk_table(self) -> np.ndarray:
-        """(nodes, 4) int32, one 16-byte row per node as `predict` walks them: the bits of
-        the threshold as `walk_thresholds` gives it, the feature (-1 at a leaf), and the two
-        children, or at a leaf its row of `leaf_probs` and -1. A quarter of a cache line a
-        node (the offsets are looked up in the pool, which stays in cache), as the walk
-        fetches the nodes of the shipped forest (3 million) from main memory. Derived from
-        the model's arrays when first needed (`TrackerModel.warm_up`), never stored."""
-        t = np.empty((len(self.feature), 4), np.int32)
-        t[:, 0] = walk_thresholds(self.threshold).view(np.int32)
-        t[:, 1] = self.feature
-        is_leaf = self.feature < 0
-        t[:, 2] = np.where(is_leaf, self.leaf, self.left)
-        t[:, 3] = np.where(is_leaf, -1, self.right)
-        return t
+    def walk_table(self) -> "WalkTable":
+        """The nodes as `predict` walks them (`compiled.preorder_table`): one 8-byte row a
+        node, a left child right after its parent (often in the same cache line, as the
+        walk fetches the nodes of the shipped forest, 3 million, from main memory), the
+        offsets looked up in the pool (which stays in cache), the thresholds as
+        `walk_thresholds` gives them. Derived from the model's arrays when first needed
+        (`TrackerModel.warm_up`), never stored."""
+        from .compiled import preorder_table
+        bits = max(1, int(np.ceil(np.log2(len(self.pool) + 1))))   # all set: a leaf
+        table, roots, too_far = preorder_table(
+            self.feature, walk_thresholds(self.threshold).view(np.int32), self.left,
+            self.right, self.leaf, self.roots, bits)
+        if too_far >= 0:
+            raise ValueError(f"a tree too large for the compiled walk: a node "
+                             f"{too_far} nodes after its tree's root, at most "
+                             f"{2 ** (32 - bits) - 1} with a pool of {len(self.pool)}")
+        return WalkTable(table, roots, bits)
 
     def predict_reference(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                           focal: float) -> np.ndarray:

@@ -63,6 +63,31 @@ def test_forest_walk_on_probes_off_the_image_and_no_pixels(model):
     assert empty.shape == (0, f.classes)
 
 
+def test_forest_walk_of_nodes_in_any_order_and_a_tree_too_large():
+    # two trees whose nodes are numbered breadth first, children before parents in the
+    # second: the walk's table renumbers them depth first and walks the same paths
+    from kiosk_mocap.tracking.forest import Forest, leaf_numbers
+    rng = np.random.default_rng(3)
+    #            0   1   2   3   4 | 5   6   7   8   9  10  11
+    feature = np.array([0, 1, -1, -1, -1, -1, -1, -1, 2, 3, -1, 1], np.int32)
+    left = np.array([1, 3, -1, -1, -1, -1, -1, -1, 6, 10, -1, 5], np.int32)
+    right = np.array([2, 4, -1, -1, -1, -1, -1, -1, 9, 7, -1, 8], np.int32)
+    forest = Forest(pool=rng.uniform(-0.3, 0.3, (4, 4)).astype(np.float32), feature=feature,
+                    threshold=rng.uniform(-0.2, 0.2, 12), left=left, right=right,
+                    leaf=leaf_numbers(feature),
+                    leaf_probs=rng.dirichlet(np.ones(5), 7).astype(np.float32),
+                    roots=np.array([0, 11], np.int32), depth=3)
+    dm = rng.uniform(0.8, 3.0, (30, 40)).astype(np.float32)
+    rows, cols = np.nonzero(rng.uniform(size=dm.shape) < 0.5)
+    np.testing.assert_array_equal(forest.predict(dm, rows, cols, 285.0),
+                                  forest.predict_reference(dm, rows, cols, 285.0))
+    # with 31 bits for the feature, one is left for a right child's offset from its root:
+    # depth first the first tree runs 0, 1, 3, 4, 2, and node 4 comes 3 after the root
+    _, _, too_far = compiled.preorder_table(feature, np.zeros(12, np.int32), left, right,
+                                            forest.leaf, forest.roots, 31)
+    assert too_far == 3
+
+
 def test_mean_shift_equals_the_numpy_one_with_ties_and_rows_of_every_size():
     rng = np.random.default_rng(1)
     pts = rng.normal(0, 0.3, (400, 3)) + [0, 0, 2.5]
