@@ -15,7 +15,8 @@ from ..compiled import _jit
 @_jit
 def jumps(depth_mm, jump_mm, jump_div, no_reading):
     """`regions.cuts` of a uint16 image: (depth int16, threshold int16, cut bool), in
-    int16 arithmetic as numpy's (a reading above 32767 mm wraps as astype does)."""
+    int16 arithmetic as numpy's (a reading above 32767 mm wraps as astype does). Row by
+    row, with no branch in the inner loops, so that they run on vector registers."""
     h, w = depth_mm.shape
     depth = np.empty((h, w), np.int16)
     threshold = np.empty((h, w), np.int16)
@@ -29,74 +30,368 @@ def jumps(depth_mm, jump_mm, jump_div, no_reading):
                 threshold[r, c] = np.int16(d // jump_div + jump_mm)
     cut = np.zeros((h, w), np.bool_)
     for r in range(h):
-        for c in range(w):
-            if c + 1 < w:
-                across = np.int16(depth[r, c + 1] - depth[r, c])
-                limit = min(threshold[r, c + 1], threshold[r, c])
-                if across > limit:
-                    cut[r, c + 1] = True
-                if across < np.int16(-limit):
-                    cut[r, c] = True
-            if r + 1 < h:
+        for c in range(w - 1):
+            across = np.int16(depth[r, c + 1] - depth[r, c])
+            limit = min(threshold[r, c + 1], threshold[r, c])
+            cut[r, c + 1] |= across > limit
+            cut[r, c] |= across < np.int16(-limit)
+        if r + 1 < h:
+            for c in range(w):
                 down = np.int16(depth[r + 1, c] - depth[r, c])
                 limit = min(threshold[r + 1, c], threshold[r, c])
-                if down > limit:
-                    cut[r + 1, c] = True
-                if down < np.int16(-limit):
-                    cut[r, c] = True
+                cut[r + 1, c] |= down > limit
+                cut[r, c] |= down < np.int16(-limit)
     return depth, threshold, cut
-
-
-@_jit
-def row_extents(region, rows, bins, image_rows):
-    """(top, bottom) per region 0..bins-1 of pixels (region, rows): their first and last
-    row, image_rows and -1 for a region of no pixels."""
-    top = np.full(bins, image_rows, np.int64)
-    bottom = np.full(bins, -1, np.int64)
-    for i in range(region.shape[0]):
-        k = region[i]
-        if rows[i] < top[k]:
-            top[k] = rows[i]
-        if rows[i] > bottom[k]:
-            bottom[k] = rows[i]
-    return top, bottom
 
 
 @_jit
 def player_sums(players, depth_mm, r0, r1, c0, c1, slots):
     """Per player index 0..slots-1, over the pixels of `players` (H, W) in rows r0..r1-1 and
-    columns c0..c1-1 that hold one, in image order: (pixels, sum of depth, sum of depth^2,
-    sum of columns, sum of rows, rows holding them (slots, H), columns (slots, W)), the
-    sums float64 in image order as numpy's bincount adds them."""
-    h, w = players.shape
-    count = np.zeros(slots, np.int64)
-    depth_sum = np.zeros(slots)
-    square_sum = np.zeros(slots)
-    column_sum = np.zeros(slots)
-    row_sum = np.zeros(slots)
-    in_row = np.zeros((slots, h), np.bool_)
-    in_col = np.zeros((slots, w), np.bool_)
+    columns c0..c1-1 that hold one: (slots, 9) int64 of (pixels, sum of depth, of depth^2,
+    of columns, of rows, first and last row, first and last column; -1 for no pixel). Sums
+    of integers: float64 (numpy's bincount) adds them exactly under 2^53, in any order."""
+    sums = np.zeros((slots, 9), np.int64)
+    sums[:, 5:] = -1
+    row_count = np.zeros(slots, np.int64)
     for r in range(r0, r1):
+        row_count[:] = 0
         for c in range(c0, c1):
             p = players[r, c]
             if p == 0:
                 continue
-            z = np.float64(depth_mm[r, c])
-            count[p] += 1
-            depth_sum[p] += z
-            square_sum[p] += z * z
-            column_sum[p] += np.float64(c)
-            row_sum[p] += np.float64(r)
-            in_row[p, r] = True
-            in_col[p, c] = True
-    return count, depth_sum, square_sum, column_sum, row_sum, in_row, in_col
+            z = np.int64(depth_mm[r, c])
+            row_count[p] += 1
+            sums[p, 1] += z
+            sums[p, 2] += z * z
+            sums[p, 3] += c
+            if sums[p, 7] < 0 or c < sums[p, 7]:
+                sums[p, 7] = c
+            sums[p, 8] = max(sums[p, 8], c)
+        for p in range(1, slots):
+            if row_count[p]:
+                sums[p, 0] += row_count[p]
+                sums[p, 4] += row_count[p] * r
+                if sums[p, 5] < 0:
+                    sums[p, 5] = r
+                sums[p, 6] = r
+    return sums
+
+
+@_jit
+def candidates(depth_mm, lower, upper, floor_limit, revealed_at, frame, mark_revealed):
+    """The candidates of a frame (`Segmenter.update`) in one pass where numpy makes seven
+    over the image: (candidates (H, W) bool: a reading outside [lower, upper] and not
+    beyond floor_limit; their box r0, r1, c0, c1, r1 = 0 for none). With mark_revealed, the
+    readings farther than `upper` inside the box are marked revealed at `frame` (in place,
+    `revealed_at`). No branch in the inner loop: it runs on vector registers."""
+    h, w = depth_mm.shape
+    out = np.empty((h, w), np.bool_)
+    in_column = np.zeros(w, np.bool_)
+    r0, r1 = h, 0
+    for r in range(h):
+        in_row = False
+        for c in range(w):
+            d = depth_mm[r, c]
+            take = (d > 0) & ((d < lower[r, c]) | (d > upper[r, c])) & (d <= floor_limit[r, c])
+            out[r, c] = take
+            in_column[c] |= take
+            in_row |= take
+        if in_row:
+            r0 = min(r0, r)
+            r1 = r + 1
+    if r1 == 0:
+        return out, 0, 0, 0, 0
+    c0, c1 = w, 0
+    for c in range(w):
+        if in_column[c]:
+            c0 = min(c0, c)
+            c1 = c + 1
+    if mark_revealed:
+        for r in range(r0, r1):
+            for c in range(c0, c1):
+                if depth_mm[r, c] > upper[r, c]:
+                    revealed_at[r, c] = frame
+    return out, r0, r1, c0, c1
+
+
+@_jit
+def label4(mask):
+    """`scipy.ndimage.label` of a 2-D bool image, 4-connected: (labels (H, W) int32, count),
+    numbered as scipy numbers them, in the order of each region's first pixel (row by row).
+    By runs: each row's runs of pixels take the label of the runs above that they overlap
+    (union-find, every root the lowest provisional label of its set, so that the roots come
+    in that order) or a new one; then the runs are written with their final labels."""
+    h, w = mask.shape
+    most = h * ((w + 1) // 2) + 1
+    run_row = np.empty(most, np.int32)
+    run_start = np.empty(most, np.int32)
+    run_end = np.empty(most, np.int32)
+    run_label = np.empty(most, np.int32)
+    parent = np.empty(most + 1, np.int32)
+    runs = 0
+    n = 0
+    above = 0                                  # the first run of the row above
+    for r in range(h):
+        first = runs
+        j = above
+        c = 0
+        while c < w:
+            if not mask[r, c]:
+                c += 1
+                continue
+            start = c
+            while c < w and mask[r, c]:
+                c += 1
+            while j < first and run_end[j] <= start:
+                j += 1
+            label = 0
+            k = j
+            while k < first and run_start[k] < c:
+                a = run_label[k]
+                while parent[a] != a:
+                    parent[a] = parent[parent[a]]
+                    a = parent[a]
+                if label == 0:
+                    label = a
+                elif a != label:
+                    if a < label:
+                        a, label = label, a
+                    parent[a] = label
+                k += 1
+            if label == 0:
+                n += 1
+                parent[n] = n
+                label = n
+            run_row[runs] = r
+            run_start[runs] = start
+            run_end[runs] = c
+            run_label[runs] = label
+            runs += 1
+        above = first
+    final = np.zeros(n + 1, np.int32)
+    count = 0
+    for k in range(1, n + 1):            # a parent is always a lower label: resolved already
+        if parent[k] == k:
+            count += 1
+            final[k] = count
+        else:
+            final[k] = final[parent[k]]
+    labels = np.zeros((h, w), np.int32)
+    for i in range(runs):
+        label = final[run_label[i]]
+        for c in range(run_start[i], run_end[i]):
+            labels[run_row[i], c] = label
+    return labels, count
+
+
+@_jit
+def reattach(owner, loose, depth, threshold, joinable, out):
+    """`regions.reattach_cut` over an image, into `out` (H, W): each `loose` pixel gets the
+    owner of its first 4-neighbour (right, left, below, above) whose depth it continues
+    (|depth difference| <= its threshold) and whose owner is `joinable`; 0 for none. The
+    owners are read from `owner`, not `out` (a loose neighbour joins nothing)."""
+    h, w = owner.shape
+    for r in range(h):
+        for c in range(w):
+            if not loose[r, c]:
+                continue
+            z = np.int32(depth[r, c])
+            limit = np.int32(threshold[r, c])
+            k = 0
+            if c + 1 < w and joinable[owner[r, c + 1]] and \
+                    abs(np.int32(depth[r, c + 1]) - z) <= limit:
+                k = owner[r, c + 1]
+            elif c > 0 and joinable[owner[r, c - 1]] and \
+                    abs(np.int32(depth[r, c - 1]) - z) <= limit:
+                k = owner[r, c - 1]
+            elif r + 1 < h and joinable[owner[r + 1, c]] and \
+                    abs(np.int32(depth[r + 1, c]) - z) <= limit:
+                k = owner[r + 1, c]
+            elif r > 0 and joinable[owner[r - 1, c]] and \
+                    abs(np.int32(depth[r - 1, c]) - z) <= limit:
+                k = owner[r - 1, c]
+            out[r, c] = k
+
+
+@_jit
+def regions_of(depth_mm, mask, r0, r1, c0, c1, jump_mm, jump_div, no_reading):
+    """The pixels of `mask` in the box rows r0..r1-1, columns c0..c1-1 of the image, cut at
+    depth jumps (`jumps`), labelled 4-connected (`label4`) and the cut ones joined to the
+    region they continue (`reattach`), as `people` and `first_sight` do it in numpy:
+    (labels (r1 - r0, c1 - c0) int32, count, depth, threshold) of the box."""
+    depth, threshold, cut = jumps(np.ascontiguousarray(depth_mm[r0:r1, c0:c1]), jump_mm,
+                                  jump_div, no_reading)
+    h, w = r1 - r0, c1 - c0
+    whole = np.empty((h, w), np.bool_)
+    loose = np.empty((h, w), np.bool_)
+    any_loose = False
+    for r in range(h):
+        for c in range(w):
+            inside = mask[r + r0, c + c0]
+            whole[r, c] = inside and not cut[r, c]
+            loose[r, c] = inside and cut[r, c]
+            any_loose |= loose[r, c]
+    labels, count = label4(whole)
+    if count and any_loose:
+        joinable = np.ones(count + 1, np.bool_)
+        joinable[0] = False
+        joined = labels.copy()
+        reattach(labels, loose, depth, threshold, joinable, joined)
+        labels = joined
+    return labels, count, depth, threshold
+
+
+@_jit
+def region_pixels(labels, depth_mm, row0, col0, bins, image_rows):
+    """`regions.RegionStats` of a labelled box (its first row and column in the image row0,
+    col0) in one pass: per pixel of a region, row by row, (flat index in the box, label,
+    depth float64, image row, image column); per label 0..bins-1 (count, mean depth, mean
+    column, top row, bottom row (image_rows and -1 for none), sum of depth^2); depth_mm is
+    the whole image. The sums are of integers under 2^53, which float64 adds exactly in any
+    order (numpy's bincount): here as integers, a run of one label in registers."""
+    none_u8 = np.zeros((1, 1), np.uint8)
+    none_u16 = np.zeros((1, 1), np.uint16)
+    return _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, False, none_u8,
+                          none_u16, np.zeros((1, 1), np.float32), none_u16, 0.0, 1)[:11]
+
+
+@_jit
+def people_pixels(labels, depth_mm, row0, col0, bins, image_rows, previous, previous_depth,
+                  background, upper, gate_mm, slots):
+    """`region_pixels`, and in the same pass what `people` reads off the last frame and the
+    background per pixel: (... the 11 of `region_pixels`, the player each pixel carries
+    from the last frame (`previous`, 0 where its depth moved by more than gate_mm from
+    `previous_depth`); per region the pixels carrying each player (bins, slots); per region
+    the pixels read farther than `upper` or where the background is unknown, float64: a
+    count, as numpy's bincount of ones adds it exactly)."""
+    return _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, True, previous,
+                          previous_depth, background, upper, gate_mm, slots)
+
+
+@_jit
+def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previous,
+                   previous_depth, background, upper, gate_mm, slots):
+    h, w = labels.shape
+    m = 0
+    for r in range(h):
+        for c in range(w):
+            m += labels[r, c] != 0
+    index = np.empty(m, np.int64)
+    region = np.empty(m, np.int64)
+    depth = np.empty(m, np.float64)
+    rows = np.empty(m, np.int64)
+    columns = np.empty(m, np.int64)
+    count = np.zeros(bins, np.int64)
+    depth_sum = np.zeros(bins, np.int64)
+    column_sum = np.zeros(bins, np.int64)
+    square_sum = np.zeros(bins, np.int64)
+    top = np.full(bins, image_rows, np.int64)
+    bottom = np.full(bins, -1, np.int64)
+    carry = np.zeros(m if people else 0, np.int64)
+    overlap = np.zeros((bins if people else 0, slots), np.int64)
+    behind = np.zeros(bins, np.int64)
+    i = 0
+    for r in range(h):
+        row = r + row0
+        run, n, z_sum, z2_sum, c_sum, behind_sum = 0, 0, 0, 0, 0, 0
+        for c in range(w + 1):
+            k = labels[r, c] if c < w else 0
+            if k != run and (k != 0 or c == w):
+                if run:
+                    count[run] += n
+                    depth_sum[run] += z_sum
+                    square_sum[run] += z2_sum
+                    column_sum[run] += c_sum
+                    behind[run] += behind_sum
+                    top[run] = min(top[run], row)
+                    bottom[run] = max(bottom[run], row)
+                run, n, z_sum, z2_sum, c_sum, behind_sum = k, 0, 0, 0, 0, 0
+            if k == 0:
+                continue
+            column = c + col0
+            reading = depth_mm[row, column]
+            z = np.int64(reading)
+            index[i] = r * w + c
+            region[i] = k
+            depth[i] = z
+            rows[i] = row
+            columns[i] = column
+            n += 1
+            z_sum += z
+            z2_sum += z * z
+            c_sum += column
+            if people:
+                held = not abs(np.float64(z) - np.float64(previous_depth[row, column])) > gate_mm
+                p = np.int64(previous[row, column]) if held else 0
+                carry[i] = p
+                overlap[k, p] += 1
+                behind_sum += (background[row, column] == 0) | (reading > upper[row, column])
+            i += 1
+    mean_mm = np.empty(bins)
+    mean_u = np.empty(bins)
+    for k in range(bins):
+        n = max(count[k], 1)
+        mean_mm[k] = np.float64(depth_sum[k]) / n
+        mean_u[k] = np.float64(column_sum[k]) / n
+    return (index, region, depth, rows, columns, count, mean_mm, mean_u, top, bottom,
+            square_sum.astype(np.float64), carry, overlap, behind.astype(np.float64))
+
+
+@_jit
+def write_players(players, rows, columns, region, owner):
+    """players[row, column] = owner[region] for each region pixel whose region has one."""
+    for i in range(region.shape[0]):
+        p = owner[region[i]]
+        if p > 0:
+            players[rows[i], columns[i]] = p
+
+
+@_jit
+def follow_thresholds(background, depth_mm, players, rate, tol_mm, tol_per_m2, lower, upper,
+                      follow):
+    """`background.follow` (with `follow`) then `background.thresholds`, in place and in one
+    pass, in float32 as numpy's arithmetic of those arrays runs."""
+    h, w = background.shape
+    rate32, tol32, per32 = np.float32(rate), np.float32(tol_mm), np.float32(tol_per_m2)
+    milli = np.float32(1e-3)
+    for r in range(h):
+        for c in range(w):
+            b = background[r, c]
+            if follow and players[r, c] == 0 and depth_mm[r, c] > 0:
+                reading = np.float32(depth_mm[r, c])
+                if b > 0:
+                    b = b + (reading - b) * rate32
+                if b == 0:
+                    b = reading
+                background[r, c] = b
+            if b > 0:
+                s = b * milli
+                tolerance = tol32 + per32 * (s * s)
+                lower[r, c] = np.uint16(max(b - tolerance, np.float32(0.0)))
+                upper[r, c] = np.uint16(min(b + tolerance, np.float32(65535.0)))
+            else:
+                lower[r, c] = 65535
+                upper[r, c] = 65535
 
 
 def warm_up() -> None:
-    """Compile the passes (or load them from numba's cache) on a tiny input, so that the
-    first frame does not pay it."""
+    """Compile the passes (or load them from numba's cache) on a tiny input, with the types
+    the segmenter passes them, so that the first frame does not pay it."""
     depth = np.ones((2, 2), np.uint16)
     jumps(depth, 50, 32, np.int16(20000))
-    one = np.zeros(1, np.int64)
-    row_extents(one, one, 1, 2)
     player_sums(np.ones((2, 2), np.uint8), depth, 0, 2, 0, 2, 7)
+    mask = np.ones((2, 2), np.bool_)
+    candidates(depth, depth, depth, depth, np.zeros((2, 2), np.int32), 0, True)
+    labels, count, cut_depth, threshold = regions_of(depth, mask, 0, 2, 0, 2, 50, 32,
+                                                     np.int16(20000))
+    one = np.ones(2, np.int64)
+    region_pixels(labels, depth, 0, 0, count + 1, 2)
+    players = np.zeros((2, 2), np.uint8)
+    people_pixels(labels, depth, 0, 0, count + 1, 2, players, depth,
+                  np.ones((2, 2), np.float32), depth, 200.0, 7)
+    write_players(players, one, one, one, one)
+    follow_thresholds(np.ones((2, 2), np.float32), depth, players, 0.1, 30.0, 9.0, depth.copy(),
+                      depth.copy(), True)
+    grown = np.zeros((2, 2), np.int64)
+    reattach(grown, mask, cut_depth, threshold, np.ones(256, np.bool_), grown.copy())
+    label4(mask)

@@ -32,22 +32,32 @@ def standing_out(depth_mm: np.ndarray, floor_limit: np.ndarray, intrinsics: Dept
                  config: SegmenterConfig, reference: bool = False) -> np.ndarray:
     """(H, W) int32: the person-sized groups of regions that stand out in front of their
     surroundings (see the module's docstring), labelled 1, 2, ...; 0 elsewhere. reference:
-    the numpy cuts and region rows, not the compiled ones (`Segmenter`)."""
+    the regions in numpy, not compiled (`Segmenter`)."""
     c = config
     h, w = depth_mm.shape
     readable = (depth_mm > 0) & (depth_mm <= floor_limit)
-    depth, threshold, cut = cuts(depth_mm, c, reference)
-    labels, count = ndimage.label(readable & ~cut)
-    if count == 0:
-        return np.zeros((h, w), dtype=np.int32)
-    label_flat = labels.ravel()
-    loose = np.flatnonzero((readable & cut).ravel())
-    if loose.size:
-        label_flat[loose] = reattach_cut(loose, label_flat, np.arange(count + 1) > 0,
-                                         depth.ravel(), threshold.ravel(), (h, w))
-    index = np.flatnonzero(label_flat)
-    regions = RegionStats(label_flat[index], index, depth_mm.ravel()[index], count,
-                          (slice(0, h), slice(0, w)), w, h, intrinsics, reference)
+    whole = (slice(0, h), slice(0, w))
+    if reference:
+        depth, threshold, cut = cuts(depth_mm, c, reference)
+        labels, count = ndimage.label(readable & ~cut)
+        if count == 0:
+            return np.zeros((h, w), dtype=np.int32)
+        label_flat = labels.ravel()
+        loose = np.flatnonzero((readable & cut).ravel())
+        if loose.size:
+            label_flat[loose] = reattach_cut(loose, label_flat, np.arange(count + 1) > 0,
+                                             depth.ravel(), threshold.ravel(), (h, w))
+        index = np.flatnonzero(label_flat)
+        regions = RegionStats(label_flat[index], index, depth_mm.ravel()[index], count, whole,
+                              w, h, intrinsics)
+    else:
+        from .compiled import regions_of
+        depth_mm = np.ascontiguousarray(depth_mm, dtype=np.uint16)
+        labels, count, depth, threshold = regions_of(depth_mm, readable, 0, h, 0, w, c.jump_mm,
+                                                     c.jump_div, NO_READING)
+        if count == 0:
+            return np.zeros((h, w), dtype=np.int32)
+        regions = RegionStats.of_labels(labels, depth_mm, count, whole, h, intrinsics)
     free, attached = _outline(labels, depth, threshold, readable, count)
     fits = (regions.surface_m2 <= c.grow_max_m2) & (regions.height_m <= c.grow_max_height_m) & \
         (free >= c.first_sight_free * np.maximum(free + attached, 1)) & (free + attached > 0)

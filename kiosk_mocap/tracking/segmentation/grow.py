@@ -107,11 +107,16 @@ class Grow:
         relevant[0] = False
         if not relevant.any():
             return None
-        region_flat = np.where(relevant[free.labels], free.labels, 0).ravel()
-        index = np.flatnonzero(region_flat)
-        regions = RegionStats(region_flat[index], index, free.depth_mm.ravel()[index], free.count,
-                              window, free.labels.shape[1], self.shape[0], self.intrinsics,
-                              self.reference)
+        if self.reference:
+            region_flat = np.where(relevant[free.labels], free.labels, 0).ravel()
+            index = np.flatnonzero(region_flat)
+            regions = RegionStats(region_flat[index], index, free.depth_mm.ravel()[index],
+                                  free.count, window, free.labels.shape[1], self.shape[0],
+                                  self.intrinsics)
+        else:
+            regions = RegionStats.of_labels(np.where(relevant[free.labels], free.labels, 0),
+                                            depth_mm, free.count, window, self.shape[0],
+                                            self.intrinsics)
         person_sized = relevant & (regions.surface_m2 <= self.config.grow_max_m2) & \
             (regions.height_m <= self.config.grow_max_height_m)
         person_sized[0] = False

@@ -25,7 +25,8 @@ import numpy as np
 from scipy import ndimage
 
 from .config import MAX_PLAYERS
-from .regions import RegionStats, cuts, image_flat, reattach_cut
+from . import compiled
+from .regions import NO_READING, RegionStats, cuts, image_flat, reattach_cut
 from .tracks import Player
 
 
@@ -37,51 +38,31 @@ class People:
         """Label the candidates within box and write each person's index into players."""
         c = self.config
         image_rows, image_columns = self.shape
-        box_candidates = candidates[box]
-        box_depth = depth_mm[box]
-        depth, threshold, cut = cuts(box_depth, c, self.reference)
-        labels, count = ndimage.label(box_candidates & ~cut)
-        if count == 0:
+        found = self._regions(depth_mm, candidates, box)
+        if found is None:
             return
-        label_flat = labels.ravel()
-        loose = np.flatnonzero((box_candidates & cut).ravel())
-        if loose.size:
-            any_component = np.arange(count + 1) > 0
-            label_flat[loose] = reattach_cut(loose, label_flat, any_component, depth.ravel(),
-                                             threshold.ravel(), box_depth.shape)
-        index = np.flatnonzero(label_flat)
-        regions = RegionStats(label_flat[index], index, box_depth.ravel()[index], count, box,
-                              box_depth.shape[1], image_rows, self.intrinsics, self.reference)
+        regions, previous, overlap, behind_share = found
+        count = regions.bins - 1
         region = regions.region
         mean_mm, mean_m, area = regions.mean_mm, regions.mean_m, regions.flat_area_m2
         touches = (regions.top <= 0) | (regions.bottom >= image_rows - 1)
-        # overlap with last frame's players
-        previous = self._previous[box].ravel()[index].astype(np.int64)
-        # a pixel carries last frame's player only if its depth continues in time
-        moved = np.abs(regions.depth - self._previous_depth[box].ravel()[index]) > c.temporal_gate_mm
-        previous[moved] = 0
-        overlap = np.bincount(region * (MAX_PLAYERS + 1) + previous,
-                              minlength=(count + 1) * (MAX_PLAYERS + 1)).reshape(count + 1, -1)
         owner = np.zeros(count + 1, dtype=np.int64)
         for p, player in self.players.items():
             if player.last_seen != self.frame - 1:
                 continue
-            ov = overlap[:, p].copy()
-            ov[0] = 0
-            gated = (ov > 0) & (np.abs(mean_mm - player.depth_mm) < c.gate_mm)
-            for comp in np.flatnonzero(gated):
-                other = owner[comp]
-                if other == 0 or overlap[comp, p] > overlap[comp, other]:
-                    owner[comp] = p
+            gated = (overlap[:, p] > 0) & (np.abs(mean_mm - player.depth_mm) < c.gate_mm)
+            gated[0] = False
+            comps = np.flatnonzero(gated)
+            other = owner[comps]
+            # the component goes to whoever of them it carries most of
+            wins = (other == 0) | (overlap[comps, p] > overlap[comps, other])
+            owner[comps[wins]] = p
         split = self._shared_components(overlap, owner, regions.count, mean_m)
         # what is left: background that was learned wrong, pieces of people, new people
         x_m = -(regions.mean_u - self.intrinsics.cx) * mean_m / self.intrinsics.fx
-        box_background = self.background[box].ravel()[index]
-        behind = (box_background == 0) | (box_depth.ravel()[index] > self._upper[box].ravel()[index])
-        behind_share = np.bincount(region, weights=behind, minlength=count + 1) / \
-            np.maximum(regions.count, 1)
-        pieces = [int(k) for k in np.argsort(-regions.count[1:]) + 1
-                  if not owner[k] and area[k] >= c.min_piece_m2]
+        largest_first = np.argsort(-regions.count[1:]) + 1
+        pieces = largest_first[(owner[largest_first] == 0) &
+                               (area[largest_first] >= c.min_piece_m2)].tolist()
         contact = self._background_contact(depth_mm, regions, pieces) if pieces else None
         unmoved = self._unmoved(regions, count) if pieces and self._released.any() else \
             np.zeros(count + 1, dtype=bool)
@@ -136,13 +117,74 @@ class People:
                     continue
                 self.players[p] = Player(p, first_seen=self.frame)
             owner[group] = p
-        pixel_owner = owner[region]
+        if self.reference:
+            pixel_owner = owner[region]
+            for comp, players_in in split.items():
+                pixels = np.flatnonzero(region == comp)
+                pixel_owner[pixels] = self._split_by_seeds(
+                    players_in, previous[pixels], regions.columns[pixels], regions.rows[pixels])
+            keep = pixel_owner > 0
+            players.ravel()[regions.image_index(keep, image_columns)] = pixel_owner[keep]
+            return
+        compiled.write_players(players, regions.rows, regions.columns, region, owner)
         for comp, players_in in split.items():
             pixels = np.flatnonzero(region == comp)
-            pixel_owner[pixels] = self._split_by_seeds(players_in, previous[pixels],
-                                                       regions.columns[pixels], regions.rows[pixels])
-        keep = pixel_owner > 0
-        players.ravel()[regions.image_index(keep, image_columns)] = pixel_owner[keep]
+            rows, columns = regions.rows[pixels], regions.columns[pixels]
+            players[rows, columns] = self._split_by_seeds(players_in, previous[pixels], columns,
+                                                          rows)
+
+    def _regions(self, depth_mm: np.ndarray, candidates: np.ndarray, box
+                 ) -> tuple[RegionStats, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The candidates within box cut at depth jumps (`regions`), labelled, the cut pixels
+        joined back: (the regions' statistics; per region pixel the last frame's player it
+        carries, 0 where its depth moved by more than temporal_gate_mm: a pixel carries a
+        player only if its depth continues in time; per region the pixels carrying each
+        player (count + 1, 7); per region the share of its pixels read farther than the
+        background or where it is unknown), None for no region. In two compiled passes
+        (`compiled.regions_of`, `compiled.people_pixels`), or with `reference` in numpy."""
+        c = self.config
+        image_rows = self.shape[0]
+        if not self.reference:
+            labels, count, _, _ = compiled.regions_of(
+                depth_mm, candidates, box[0].start, box[0].stop, box[1].start, box[1].stop,
+                c.jump_mm, c.jump_div, NO_READING)
+            if count == 0:
+                return None
+            pixels = compiled.people_pixels(
+                labels, depth_mm, box[0].start, box[1].start, count + 1, image_rows,
+                self._previous, self._previous_depth, self.background, self._upper,
+                c.temporal_gate_mm, MAX_PLAYERS + 1)
+            regions = RegionStats.of_labels(labels, depth_mm, count, box, image_rows,
+                                            self.intrinsics, pixels)
+            previous, overlap, behind = pixels[11:]
+            return regions, previous, overlap, behind / np.maximum(regions.count, 1)
+        box_candidates = candidates[box]
+        box_depth = depth_mm[box]
+        depth, threshold, cut = cuts(box_depth, c, reference=True)
+        labels, count = ndimage.label(box_candidates & ~cut)
+        if count == 0:
+            return None
+        label_flat = labels.ravel()
+        loose = np.flatnonzero((box_candidates & cut).ravel())
+        if loose.size:
+            any_component = np.arange(count + 1) > 0
+            label_flat[loose] = reattach_cut(loose, label_flat, any_component, depth.ravel(),
+                                             threshold.ravel(), box_depth.shape)
+        index = np.flatnonzero(label_flat)
+        region = label_flat[index]
+        regions = RegionStats(region, index, box_depth.ravel()[index], count, box,
+                              box_depth.shape[1], image_rows, self.intrinsics)
+        bins = count + 1
+        previous = self._previous[box].ravel()[index].astype(np.int64)
+        moved = np.abs(regions.depth - self._previous_depth[box].ravel()[index]) > c.temporal_gate_mm
+        previous[moved] = 0
+        overlap = np.bincount(region * (MAX_PLAYERS + 1) + previous,
+                              minlength=bins * (MAX_PLAYERS + 1)).reshape(bins, -1)
+        box_background = self.background[box].ravel()[index]
+        behind = (box_background == 0) | (box_depth.ravel()[index] > self._upper[box].ravel()[index])
+        behind_share = np.bincount(region, weights=behind, minlength=bins) / \
+            np.maximum(regions.count, 1)
+        return regions, previous, overlap, behind_share
 
     def _shared_components(self, overlap, owner, count, zm) -> dict[int, list[int]]:
         """Components that carry a real share of two or more last-frame players (at least a

@@ -80,13 +80,12 @@ class RegionStats:
     `region` (m,) is each pixel's label, `index` (m,) its flat index in a box of the image
     (`box` a pair of slices, `width` its columns), `depth_mm` (m,) its reading. Rows and
     columns are the image's. Statistics other than count, mean depth and rows are computed
-    when first asked for; the rows' extents in compiled code (`compiled.row_extents`), or
-    with `reference` in numpy.
+    when first asked for; `of_labels` computes all of them in one compiled pass.
     """
 
     def __init__(self, region: np.ndarray, index: np.ndarray, depth_mm: np.ndarray,
                  count: int, box: tuple[slice, slice], width: int, image_rows: int,
-                 intrinsics: DepthIntrinsics, reference: bool = False):
+                 intrinsics: DepthIntrinsics):
         self.region = region
         self.index = index
         self.depth = depth_mm.astype(np.float64)      # mm, per pixel
@@ -98,16 +97,34 @@ class RegionStats:
         self.mean_mm = np.bincount(region, weights=self.depth, minlength=self.bins) / \
             np.maximum(self.count, 1)
         self.rows = index // width + box[0].start       # per pixel
-        if reference:
-            self.top = np.full(self.bins, image_rows, dtype=np.int64)
-            self.bottom = np.full(self.bins, -1, dtype=np.int64)
-            np.minimum.at(self.top, region, self.rows)
-            np.maximum.at(self.bottom, region, self.rows)
-        else:
-            from .compiled import row_extents
-            self.top, self.bottom = row_extents(np.ascontiguousarray(region, np.int64),
-                                                np.ascontiguousarray(self.rows, np.int64),
-                                                self.bins, image_rows)
+        self.top = np.full(self.bins, image_rows, dtype=np.int64)
+        self.bottom = np.full(self.bins, -1, dtype=np.int64)
+        np.minimum.at(self.top, region, self.rows)
+        np.maximum.at(self.bottom, region, self.rows)
+
+    @classmethod
+    def of_labels(cls, labels: np.ndarray, depth_mm: np.ndarray, count: int,
+                  box: tuple[slice, slice], image_rows: int, intrinsics: DepthIntrinsics,
+                  pixels: tuple | None = None) -> RegionStats:
+        """The statistics of the labelled box `labels` (int32, 0 = none) of the image
+        `depth_mm` (uint16, whole), all of them in one compiled pass
+        (`compiled.region_pixels`): the same values as the constructor's. `pixels`: that
+        pass's results, when they were computed already (`compiled.people_pixels`)."""
+        if pixels is None:
+            from .compiled import region_pixels
+            pixels = region_pixels(labels, depth_mm, box[0].start, box[1].start, count + 1,
+                                   image_rows)
+        self = cls.__new__(cls)
+        (self.index, self.region, self.depth, self.rows, columns, self.count, self.mean_mm,
+         mean_u, self.top, self.bottom, square_sum) = pixels[:11]
+        self.bins = count + 1
+        self.box = box
+        self.width = labels.shape[1]
+        self.intrinsics = intrinsics
+        # the cached properties, from the same sums as theirs
+        self.__dict__.update(columns=columns, mean_u=mean_u,
+                             surface_m2=square_sum * 1e-6 / (intrinsics.fx * intrinsics.fy))
+        return self
 
     @cached_property
     def columns(self) -> np.ndarray:

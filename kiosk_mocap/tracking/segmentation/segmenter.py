@@ -7,6 +7,7 @@ import numpy as np
 
 from ...sensor.depth import DepthIntrinsics
 from . import background as bg
+from . import compiled
 from .config import SegmenterConfig
 from .first_sight import Islands, standing_out
 from .floor import FloorPlane, fit_floor, floor_limit
@@ -26,8 +27,7 @@ class Segmenter(People, Grow, Tracks):
         self.intrinsics = intrinsics
         self.reference = reference
         if not reference:
-            from .compiled import warm_up
-            warm_up()
+            compiled.warm_up()
         self.config = config or SegmenterConfig()
         self.shape = (intrinsics.height, intrinsics.width)
         self.frame = -1
@@ -53,8 +53,46 @@ class Segmenter(People, Grow, Tracks):
         self._read_at_start = np.zeros(self.shape, dtype=bool)     # the first frame's readings
         self._thresholds()
 
-    def _thresholds(self) -> None:
-        self._lower, self._upper = bg.thresholds(self.background, self.config)
+    def _thresholds(self, depth_mm: np.ndarray | None = None, players: np.ndarray | None = None
+                    ) -> None:
+        """The background's band (`background.thresholds`); with a frame and its players,
+        the background follows them first (`background.follow`). Compiled, in place and in
+        one pass (`compiled.follow_thresholds`), or with `reference` in numpy."""
+        c = self.config
+        if self.reference:
+            if depth_mm is not None:
+                bg.follow(self.background, depth_mm, players, c.update_rate)
+            self._lower, self._upper = bg.thresholds(self.background, c)
+            return
+        follow = depth_mm is not None
+        # without a frame to follow, any arrays of the frame's types stand in for it
+        compiled.follow_thresholds(self.background, depth_mm if follow else self._upper,
+                                   players if follow else self._previous, c.update_rate,
+                                   c.tol_mm, c.tol_per_m2, self._lower, self._upper, follow)
+
+    def _candidates(self, d: np.ndarray) -> tuple[np.ndarray, tuple[slice, slice] | None]:
+        """(the readings that differ from the background and are not the floor, their box or
+        None); the readings farther than the background in the box are marked revealed
+        (once learned). Compiled in one pass (`compiled.candidates`), or with `reference`
+        in numpy."""
+        learned = self.frame >= self.config.learn_frames
+        if not self.reference:
+            candidates, r0, r1, c0, c1 = compiled.candidates(
+                d, self._lower, self._upper, self._floor_limit, self._revealed_at, self.frame,
+                learned)
+            return candidates, (slice(r0, r1), slice(c0, c1)) if r1 else None
+        beyond = d > self._upper           # farther than a known background: it moved away
+        candidates = ((d < self._lower) | beyond) & (d > 0)
+        if self.floor is not None:
+            candidates &= d <= self._floor_limit
+        rows = np.flatnonzero(candidates.any(axis=1))
+        if rows.size == 0:
+            return candidates, None
+        cols = np.flatnonzero(candidates.any(axis=0))
+        box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+        if learned:                        # every such pixel is a candidate: in the box
+            np.copyto(self._revealed_at[box], self.frame, where=beyond[box])
+        return candidates, box
 
     def _set_floor(self, floor: FloorPlane) -> None:
         self.floor = floor
@@ -64,8 +102,8 @@ class Segmenter(People, Grow, Tracks):
         d = np.asarray(depth_mm)
         if d.shape != self.shape:
             raise ValueError(f"depth frames for this segmenter are {self.shape}, not {d.shape}")
-        if d.dtype != np.uint16:
-            d = d.astype(np.uint16)
+        if d.dtype != np.uint16 or not (self.reference or d.flags.c_contiguous):
+            d = np.ascontiguousarray(d, dtype=np.uint16)
         c = self.config
         self.frame += 1
         if self.frame == 0:
@@ -74,18 +112,10 @@ class Segmenter(People, Grow, Tracks):
             moved = self._islands.moved(d)
             if moved.size:
                 self._release(moved)
-        beyond = d > self._upper           # farther than a known background: it moved away
-        candidates = ((d < self._lower) | beyond) & (d > 0)
-        if self.floor is not None:
-            candidates &= d <= self._floor_limit
         players = np.zeros(self.shape, dtype=np.uint8)
-        rows = np.flatnonzero(candidates.any(axis=1))
+        candidates, box = self._candidates(d)
         boxes = []       # players are written only inside these: statistics scan them alone
-        if rows.size:
-            cols = np.flatnonzero(candidates.any(axis=0))
-            box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
-            if self.frame >= c.learn_frames:       # every such pixel is a candidate: in the box
-                np.copyto(self._revealed_at[box], self.frame, where=beyond[box])
+        if box is not None:
             self._people(d, candidates, box, players)
             boxes.append(box)
         grown_in = self._grow(d, players)
@@ -103,8 +133,7 @@ class Segmenter(People, Grow, Tracks):
         self._forget()
         self._choose_tracked(visible)
         if self.frame >= c.learn_frames and self.frame % c.update_every == 0:
-            bg.follow(self.background, d, players, c.update_rate)
-            self._thresholds()
+            self._thresholds(d, players)
         self._previous = players
         self._previous_depth = d
         return Segmentation(players, self.tracked, visible, self.frame)

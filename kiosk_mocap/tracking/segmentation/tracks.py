@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import compiled
 from .config import MAX_PLAYERS
 from .regions import surface_m2
 
@@ -59,8 +60,9 @@ class Segmentation:
 
 def _player_sums(depth_mm: np.ndarray, players: np.ndarray, r0: int, r1: int, c0: int, c1: int,
                  i) -> tuple:
-    """`compiled.player_sums` in numpy, with the surface (`surface_m2`) in place of the
-    sum of squares."""
+    """The players' sums of `compiled.player_sums` in numpy (the reference): (pixels, sum of
+    depth, surface (`surface_m2`), sum of columns, of rows, rows holding them (K, H),
+    columns (K, W)) per player index."""
     H, W = players.shape
     K = MAX_PLAYERS + 1
     sub = np.flatnonzero(players[r0:r1, c0:c1])
@@ -94,24 +96,30 @@ class Tracks:
         if self.reference:
             count, depth_sum, surface, column_sum, row_sum, in_row, in_col = \
                 _player_sums(depth_mm, players, r0, r1, c0, c1, i)
+
+            def box(p):
+                r = np.flatnonzero(in_row[p])
+                q = np.flatnonzero(in_col[p])
+                return (int(r[0]), int(r[-1]), int(q[0]), int(q[-1]))
+            seen = [(int(p), int(count[p]), depth_sum[p], column_sum[p], row_sum[p],
+                     float(surface[p]), box) for p in np.flatnonzero(count)]
         else:
-            from .compiled import player_sums
-            count, depth_sum, square_sum, column_sum, row_sum, in_row, in_col = player_sums(
-                np.ascontiguousarray(players), np.ascontiguousarray(depth_mm), r0, r1, c0, c1, K)
-            surface = square_sum * 1e-6 / (i.fx * i.fy)            # as `surface_m2`
-        if not count.any():
-            return {}
+            # the integer sums as Python numbers, each divided as numpy divides its floats
+            sums = compiled.player_sums(players, depth_mm, r0, r1, c0, c1, K).tolist()
+            seen = [(p, n, float(z), float(u), float(v), z2 * 1e-6 / (i.fx * i.fy),
+                     lambda p, box=tuple(box): box)
+                    for p, (n, z, z2, u, v, *box) in enumerate(sums) if n]
         visible = {}
-        for p in np.flatnonzero(count):
-            player = self.players[int(p)]
-            player.pixels = int(count[p])
-            player.depth_mm = float(depth_sum[p] / count[p])
-            player.u = float(column_sum[p] / count[p])
+        for p, pixels, depth_sum, column_sum, row_sum, area, box in seen:
+            player = self.players[p]
+            player.pixels = pixels
+            player.depth_mm = float(depth_sum / pixels)
+            player.u = float(column_sum / pixels)
             player.z_m = player.depth_mm / 1000.0
             player.x_m = float(-(player.u - i.cx) * player.z_m / i.fx)
-            player.area_m2 = float(surface[p])
+            player.area_m2 = area
             if player.area_m2 >= self.config.scrap_m2:
-                y_m = float(-(row_sum[p] / count[p] - i.cy) * player.z_m / i.fy)
+                y_m = float(-(row_sum / pixels - i.cy) * player.z_m / i.fy)
                 x0, _, z0 = player.track
                 if player.full_seen == self.frame - 1:
                     player.vx = 0.7 * player.vx + 0.3 * (player.x_m - x0)
@@ -120,13 +128,11 @@ class Tracks:
                     player.size_m2 = player.area_m2
                 player.size_m2 = 0.9 * player.size_m2 + 0.1 * player.area_m2
                 if player.area_m2 >= 0.7 * player.size_m2:
-                    r = np.flatnonzero(in_row[p])
-                    q = np.flatnonzero(in_col[p])
-                    player.box = (int(r[0]), int(r[-1]), int(q[0]), int(q[-1]))
+                    player.box = box(p)
                 player.track = (player.x_m, y_m, player.z_m)
                 player.full_seen = self.frame
             player.last_seen = self.frame
-            visible[int(p)] = player
+            visible[p] = player
         return visible
 
     def _forget(self) -> None:
