@@ -11,7 +11,8 @@ The SDK defines its joints its own way (its Spine lies behind the body's surface
 nearer HipCenter), so an offset per joint is learned on half the people and measured on the
 other half, and the other way round (--calibration bone: linear in the joint's bone from its
 parent; camera: constant in the camera's axes; body: constant in the body's, from our
-skeleton; none). Printed per joint: the share within 10 cm of the SDK's joint, how often
+skeleton; none; several, comma-separated, score the same tracked frames each way). Printed
+per joint: the share within 10 cm of the SDK's joint, how often
 a joint in view was given (Tracked or Inferred), how often a Tracked one was within 10 cm.
 """
 
@@ -26,6 +27,7 @@ from ..errors import InputError
 from .arguments import whole_number
 
 LEAD_IN_FRAMES = {"empty": 15, "none": 0}
+CALIBRATIONS = ("bone", "camera", "body", "none")
 
 
 def add_parser(subparsers, name):
@@ -39,8 +41,9 @@ def add_parser(subparsers, name):
                         "empty depth; both (default)")
     p.add_argument("--cut-at-hips", action="store_true",
                    help="blank every row below the SDK's hips (the legs out of view)")
-    p.add_argument("--calibration", choices=("bone", "camera", "body", "none"), default="bone",
-                   help="the per-joint offset learned on the other people (bone)")
+    p.add_argument("--calibration", type=_calibrations, default=["bone"], metavar="C[,C...]",
+                   help="the per-joint offset learned on the other people: bone (default), "
+                        "camera, body or none; several, comma-separated, each apart")
     p.add_argument("--every", type=whole_number(1), default=1, metavar="N",
                    help="only every Nth recording (in name order)")
     p.add_argument("--frames", type=whole_number(1), default=None, metavar="N",
@@ -48,6 +51,15 @@ def add_parser(subparsers, name):
     p.add_argument("--model", default=None, metavar="M", help="a model file (default: shipped)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     return p
+
+
+def _calibrations(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [n for n in names if n not in CALIBRATIONS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(
+            f"no calibration {', '.join(bad) or repr(text)}; choose from {', '.join(CALIBRATIONS)}")
+    return list(dict.fromkeys(names))
 
 
 def _recordings(paths: list[str]) -> list[Path]:
@@ -75,23 +87,32 @@ def run(args: argparse.Namespace) -> int:
     recordings = [rd.Recording.load(p) for p in paths]
     folds = rd.two_folds({r.subject for r in recordings})
     lead_ins = ["empty", "none"] if args.lead_in == "both" else [args.lead_in]
-    reports = {}
+    by_calibration = {c: {} for c in args.calibration}
     for lead_in in lead_ins:
         runs = [rd.track(r, model, LEAD_IN_FRAMES[lead_in], args.cut_at_hips, args.frames)
                 for r in recordings]
-        reports[lead_in] = rd.cross_subject(runs, folds, args.calibration).report()
-    report = {"by_lead_in": reports, "folds": [[sorted(a), sorted(b)] for a, b in folds],
+        for c in args.calibration:
+            by_calibration[c][lead_in] = rd.cross_subject(runs, folds, c).report()
+    one = len(args.calibration) == 1
+    calibration = args.calibration[0] if one else args.calibration
+    report = {"folds": [[sorted(a), sorted(b)] for a, b in folds],
               "settings": {"recordings": len(recordings), "lead_in": args.lead_in,
-                           "cut_at_hips": args.cut_at_hips, "calibration": args.calibration,
+                           "cut_at_hips": args.cut_at_hips, "calibration": calibration,
                            "frames": args.frames, "model": args.model or "shipped"}}
+    if one:
+        report["by_lead_in"] = by_calibration[calibration]
+    else:
+        report["by_calibration"] = {c: {"by_lead_in": r} for c, r in by_calibration.items()}
     if args.json:
         json.dump(report, sys.stdout, indent=1)
         print()
         return 0
-    for lead_in, r in reports.items():
-        print("== after half a second of empty depth ==" if lead_in == "empty" else
-              "== the person in view from the first frame ==")
-        _print(r)
+    for c, reports in by_calibration.items():
+        for lead_in, r in reports.items():
+            print("== after half a second of empty depth" if lead_in == "empty" else
+                  "== the person in view from the first frame", end="")
+            print(" ==" if one else f", calibration {c} ==")
+            _print(r)
     return 0
 
 

@@ -83,6 +83,7 @@ _TORSO = np.array([JOINT_NAMES.index(n) for n in ("HipCenter", "Spine", "Shoulde
 _LEG_CHAINS = [tuple(JOINT_NAMES.index(f"{part}{side}") for part in ("Knee", "Ankle", "Foot"))
               for side in ("Left", "Right")]
 _HIP_CENTER, _SPINE, _SHOULDER_CENTER = _TORSO
+_SHOULDERS = (JOINT_NAMES.index("ShoulderLeft"), JOINT_NAMES.index("ShoulderRight"))
 
 # How far the hips lie below HipCenter along the trunk (the line from ShoulderCenter through
 # Spine), as a share of the trunk (the bones HipCenter-Spine-ShoulderCenter): the median over
@@ -90,11 +91,27 @@ _HIP_CENTER, _SPINE, _SHOULDER_CENTER = _TORSO
 # 0.378 left and 0.349 right (0.318 over all frames, bends included). The skeleton is scaled
 # whole to a body's height, so the share does not change with the body.
 HIP_DROP = 0.36
+# How far the hips lie either side of HipCenter, across the trunk (the line of the
+# shoulders), as a share of the trunk: the median over the training motions (cmu_01), 0.325.
+# The hips are rigid in the pelvis; placing them there (`SkeletonFit._pelvis_below_spine`)
+# rather than on the boundary of the lower torso's and the thighs' parts keeps them off the
+# forest's left/right of the pelvis, which on real depth is no better than chance (the
+# boundary hips lie on either side of HipCenter about as often).
+HIP_SPREAD = 0.325
 
 # The joints that may take another mode of their parts (`SkeletonFit._second_choice`): not
 # the torso's (large parts, one mode) nor the hips (placed between parts, not on a mode)
 SECOND_CHOICE = np.array([n not in ("HipCenter", "Spine", "Head", "HipLeft", "HipRight")
                           for n in JOINT_NAMES])
+
+# The leg joints whose proposal is replaced by a mode of their parts that fits the learned
+# bone where it does not (`SkeletonFit._best_fit`): on real depth the densest mode of a
+# knee is often a blob on the thigh, 20-30 cm above it, while another mode lies on it
+# A thigh's length over its shin's: a bone pair measured outside it is not learned from
+# (`SkeletonFit._learn`). The Kinect SDK's are 1.05-1.28 for the four people of UTD-MHAD, the
+# synthetic performer's about 1.
+LEG_PROPORTION = (0.7, 1.6)
+REFIT = np.array([n.startswith(("Knee", "Ankle")) for n in JOINT_NAMES])
 
 
 # The torso's side axis is off by up to about 22 degrees (at a 45-degree heading it turns about
@@ -163,6 +180,7 @@ class FitConfig:
     max_step_m: float = 0.35        # farther from the last Tracked place: not used at all
     track_step_m: float = 0.35      # farther from the last Tracked place: not Tracked
     learn_frames: int = 15
+    test_frames: int = 5
     follow: float = 0.02
     same_spot_m: float = 0.06
     range_m: tuple[float, float] = (0.4, 4.5)
@@ -200,6 +218,14 @@ class FitConfig:
     ankle_room: float = 0.4
     thigh_m: float = 0.42
     shin_m: float = 0.42
+    # the shoulders' proposals this far apart across the trunk give the pelvis its side
+    # (`SkeletonFit._pelvis_side`); nearer (one on the other) they say nothing
+    shoulders_apart_m: float = 0.15
+    # a knee or ankle whose proposal lies further than this share of its learned bone
+    # length off it (give or take `length_slack_m`) takes the densest mode that does not
+    # (`SkeletonFit._best_fit`), at least `leg_apart_m` from the other leg's joint
+    leg_fit: float = 0.2
+    leg_apart_m: float = 0.06
 
 
 @dataclass
@@ -212,7 +238,14 @@ class SkeletonFit:
 
     def reset(self) -> None:
         self.lengths = np.full(JOINT_COUNT, np.nan)          # bone to the parent, per child
+        # one list of measurements per bone and its mirror (a person is left/right
+        # symmetric): a side whose joint the forest places badly in most frames (a knee's
+        # mode on the thigh) cannot learn a bone of its own that fits its mistake
         self._samples: list[list[float]] = [[] for _ in range(JOINT_COUNT)]
+        for j in range(JOINT_COUNT):
+            self._samples[j] = self._samples[min(j, int(MIRROR[j]))]
+        self._side: np.ndarray | None = None     # the shoulders' line, last frame it was seen
+        self._hips_placed = False                # this frame's hips placed in the pelvis
         self.previous: np.ndarray | None = None
         self.earlier: np.ndarray | None = None               # the frame before previous
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
@@ -259,17 +292,28 @@ class SkeletonFit:
 
     def _learn(self, pos: np.ndarray, states: np.ndarray) -> None:
         c = self.config
+        bone = np.full(JOINT_COUNT, np.nan)
         for j in range(1, JOINT_COUNT):
             p = PARENTS[j]
-            if states[j] != _TRACKED or states[p] != _TRACKED:
+            if states[j] == _TRACKED and states[p] == _TRACKED:
+                bone[j] = _length(pos[j] - pos[p])
+        # a thigh and a shin are measured together, in about a body's proportion (a
+        # knee's mode on the thigh, as on real depth, gives a short thigh and a long shin)
+        lo, hi = LEG_PROPORTION
+        for knee, ankle, _ in _LEG_CHAINS:
+            if not lo <= bone[knee] / bone[ankle] <= hi:        # nan: False
+                bone[[knee, ankle]] = np.nan
+        for j in range(1, JOINT_COUNT):
+            d = bone[j]
+            if not np.isfinite(d):
                 continue
-            d = _length(pos[j] - pos[p])
             s = self._samples[j]
+            pair = [j, int(MIRROR[j])]
             if len(s) < c.learn_frames:
                 s.append(d)
-                self.lengths[j] = statistics.median(s)      # as np.median
+                self.lengths[pair] = statistics.median(s)      # as np.median
             elif abs(d - self.lengths[j]) <= 0.25 * self.lengths[j]:
-                self.lengths[j] += c.follow * (d - self.lengths[j])
+                self.lengths[pair] += c.follow * (d - self.lengths[j])
 
     def _second_choice(self, j: int, parent: np.ndarray, last: np.ndarray,
                        candidates: np.ndarray, share: np.ndarray) -> np.ndarray | None:
@@ -291,22 +335,40 @@ class SkeletonFit:
             return None
         return modes[np.argmin(np.where(fits, step, np.inf))]
 
+    def _best_fit(self, j: int, parent: np.ndarray, candidates: np.ndarray,
+                  share: np.ndarray, other: np.ndarray | None) -> np.ndarray | None:
+        """For leg joint j, whose proposal lies off its learned bone length from its parent:
+        the densest mode of its own or its mirror's parts with at least `second_share` of the
+        densest one's density that lies within `leg_fit` of that length (give or take
+        `length_slack_m`) and not where `other`, the mirror joint as given, is. None when
+        none does."""
+        c = self.config
+        length = self.lengths[j]
+        rows = np.unique([j, MIRROR[j]])
+        modes = candidates[rows].reshape(-1, 3)
+        dens = share[rows].ravel()
+        bone = np.linalg.norm(modes - parent, axis=1)
+        fits = (dens >= c.second_share) & \
+            (np.abs(bone - length) <= c.leg_fit * length + c.length_slack_m)
+        if other is not None:
+            fits &= np.linalg.norm(modes - other, axis=1) >= c.leg_apart_m
+        if not fits.any():
+            return None
+        return modes[np.argmax(np.where(fits, dens, -1.0))]
+
     def _pelvis_below_spine(self, prop: np.ndarray, good: np.ndarray,
                             upright: np.ndarray | None = None) -> None:
         """HipCenter's proposal moved to its learned bone length below Spine, on the line
         from ShoulderCenter through Spine (or along `upright`, the floor's normal, where the
-        top of the view cuts the torso off), and the hips' to `HIP_DROP` of the trunk below
-        it along that line, where Spine and ShoulderCenter are good proposals a learned
-        bone length apart.
+        top of the view cuts the torso off), where Spine and ShoulderCenter are good
+        proposals a learned bone length apart.
 
         HipCenter's own proposal is the densest mode of the lower torso; where an arm hangs
         across the pelvis (a heading of 45 degrees or so) the arm splits that blob and the
         densest part often lies below it, 10-12 cm too low. Spine sits on the boundary of
         the lower and the upper torso, which an arm rarely splits, and the trunk between the
         two is nearly straight (on the true joints this placement is 2 cm off, median, and
-        7 cm at most in the bending gestures of MSRC-12). The hips, placed between the lower
-        torso's and the thigh's modes, come out a median 5-6 cm too high along the trunk
-        and 3-5 cm off across it; only their height is set. HipCenter's own confidence still
+        7 cm at most in the bending gestures of MSRC-12). HipCenter's own confidence still
         decides its state, and its own proposals teach the first frames' lengths. Where the
         top of the view cuts the torso off, ShoulderCenter is above it or on the chest under
         its edge and that line is off (a median 15 degrees on the development walks); the
@@ -323,9 +385,60 @@ class SkeletonFit:
             return
         trunk = trunk / n if upright is None else upright
         prop[_HIP_CENTER] = prop[_SPINE] - self.lengths[_SPINE] * trunk
-        height = (prop[DERIVED] - prop[_HIP_CENTER]) @ trunk
-        drop = HIP_DROP * (self.lengths[_SPINE] + chest)
-        prop[DERIVED] -= (height + drop)[:, None] * trunk[None, :]
+
+    def _hips_in_pelvis(self, prop: np.ndarray, good: np.ndarray,
+                        upright: np.ndarray | None = None) -> bool:
+        """The hips' proposals placed where they lie in the pelvis: `HIP_DROP` of the trunk
+        below HipCenter along the trunk (the line from ShoulderCenter through Spine, or
+        `upright` where the top of the view cuts the torso off) and `HIP_SPREAD` of it
+        either side across it, towards the person's left as the shoulders' line
+        (`_pelvis_side`). True where placed; where the trunk or that line is not known only
+        their height is set (False).
+
+        The hips have no body part of their own; placed between the lower torso's and the
+        thighs' modes, on the synthetic performer they come out a median 5-6 cm too high
+        along the trunk and 3-5 cm off across it, and on real depth, where the forest's left
+        and right of the pelvis are no better than chance, on either side of HipCenter
+        about as often. The trunk's length is the learned one, else this frame's."""
+        if upright is not None:
+            trunk = upright
+        elif good[_SPINE] and good[_SHOULDER_CENTER]:
+            trunk = prop[_SHOULDER_CENTER] - prop[_SPINE]
+            trunk = trunk / _length(trunk)
+        else:
+            return False
+        length = self.lengths[_SPINE] + self.lengths[_SHOULDER_CENTER]
+        if not np.isfinite(length):
+            length = _length(prop[_SHOULDER_CENTER] - prop[_SPINE]) + \
+                _length(prop[_SPINE] - prop[_HIP_CENTER])
+        side = self._pelvis_side(prop, good, trunk)
+        if side is None or not np.isfinite(length):
+            height = (prop[DERIVED] - prop[_HIP_CENTER]) @ trunk
+            prop[DERIVED] -= (height + HIP_DROP * length)[:, None] * trunk[None, :]
+            return False
+        across = HIP_SPREAD * length * np.array([[1.0], [-1.0]]) * side[None, :]
+        prop[DERIVED] = prop[_HIP_CENTER] - HIP_DROP * length * trunk + across
+        return True
+
+    def _pelvis_side(self, prop: np.ndarray, good: np.ndarray, trunk: np.ndarray
+                     ) -> np.ndarray | None:
+        """(3,) unit, towards the person's left across `trunk`: the line of the shoulders'
+        proposals where both are good and `shoulders_apart_m` apart across the trunk (the
+        pelvis turns with the shoulders: on real depth the line of the shoulders' proposals
+        is a median 5 degrees off the Kinect SDK's hips'), else that line as last seen;
+        None before it was ever seen."""
+        left, right = _SHOULDERS
+        if good[left] and good[right]:
+            v = prop[left] - prop[right]
+            v = v - (v @ trunk) * trunk
+            n = _length(v)
+            if n >= self.config.shoulders_apart_m:
+                self._side = v / n
+        if self._side is None:
+            return None
+        v = self._side - (self._side @ trunk) * trunk
+        n = _length(v)
+        return v / n if n > 0.5 else None
 
     def _torso_not_below(self, prop: np.ndarray, up: np.ndarray | None, head_cut: bool
                          ) -> None:
@@ -391,11 +504,17 @@ class SkeletonFit:
             good &= ~((step > c.track_step_m) & was)
         head_cut = top_cut_m >= c.head_cut_m
         self._torso_not_below(prop, up, head_cut)
-        self._pelvis_below_spine(prop, good, up if top_cut_m >= c.torso_cut_m else None)
+        upright = up if top_cut_m >= c.torso_cut_m else None
+        self._pelvis_below_spine(prop, good, upright)
+        self._hips_placed = self._hips_in_pelvis(prop, good, upright)
+        if self._hips_placed:
+            # the hips placed in the pelvis: as sure as HipCenter
+            conf[DERIVED], have[DERIVED], good[DERIVED] = conf[_HIP_CENTER], \
+                have[_HIP_CENTER], good[_HIP_CENTER]
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)
-        learned = np.array([len(s) >= c.learn_frames for s in self._samples])
+        learned = np.array([len(s) >= c.test_frames for s in self._samples])
         guessed = np.zeros(JOINT_COUNT, bool)
         lo, hi = c.length_ratio
         for j in range(JOINT_COUNT):
@@ -413,6 +532,15 @@ class SkeletonFit:
                     pos[j], states[j] = prop[j], TrackingState.INFERRED
                 continue
             length = self.lengths[j]
+            if candidates is not None and REFIT[j] and learned[j]:
+                d = _length(prop[j] - pos[p]) if have[j] else math.inf
+                if not abs(d - length) <= c.leg_fit * length + c.length_slack_m:
+                    m = int(MIRROR[j])
+                    better = self._best_fit(j, pos[p], candidates, candidate_share,
+                                            pos[m] if m < j and states[m] else None)
+                    if better is not None:
+                        pos[j], states[j] = better, TrackingState.INFERRED
+                        continue
             if good[j]:
                 d = _length(prop[j] - pos[p])
                 if not learned[j] or lo * length - c.length_slack_m <= d <= \
@@ -504,7 +632,8 @@ class SkeletonFit:
         tracked = states == TrackingState.TRACKED
         sure = tracked & (conf >= c.report_confidence_m2) & (step <= window)
         sure[_HIP_CENTER] |= tracked[_HIP_CENTER] & sure[_SPINE] & sure[_SHOULDER_CENTER]
-        sure[DERIVED] &= sure[_HIP_CENTER]
+        sure[DERIVED] = (tracked[DERIVED] if self._hips_placed else sure[DERIVED]) & \
+            sure[_HIP_CENTER]
         out = states.copy()
         out[tracked & ~sure] = TrackingState.INFERRED
         return out

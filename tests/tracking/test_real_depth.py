@@ -151,6 +151,15 @@ def test_eval_real_runs_every_option_its_help_offers(tmp_path, capsys):
     assert main(["eval-real", str(tmp_path), "--frames", "2"]) == 0      # the printed tables
     out = capsys.readouterr().out
     assert "in view from the first frame" in out and "empty depth" in out
+    # several calibrations score the same tracked frames, each apart
+    assert main(["eval-real", str(tmp_path), "--frames", "2", "--lead-in", "none",
+                 "--calibration", "camera,bone", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert set(r["by_calibration"]) == {"camera", "bone"}
+    assert r["by_calibration"]["bone"]["by_lead_in"]["none"]["frames"] == 4
+    with pytest.raises(SystemExit) as e:
+        main(["eval-real", str(tmp_path), "--calibration", "camera,sideways"])
+    assert e.value.code == 2 and "no calibration sideways" in capsys.readouterr().err
     # bad input: a missing path, one person only (nothing to calibrate on), not a recording
     assert main(["eval-real", str(tmp_path / "missing")]) == 2
     assert main(["eval-real", str(tmp_path / "a1_s1_t1.npz")]) == 2

@@ -6,7 +6,7 @@ import pytest
 from kiosk_mocap.body.camera import kinect_intrinsics
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.skeleton import JOINT_INDEX, MIRROR, PARENTS, TrackingState
-from kiosk_mocap.tracking.fit import DERIVED, HIP_DROP, SkeletonFit
+from kiosk_mocap.tracking.fit import DERIVED, HIP_DROP, HIP_SPREAD, SkeletonFit
 from realdata import DATA, full_set
 
 T, I, N = TrackingState.TRACKED, TrackingState.INFERRED, TrackingState.NOT_TRACKED
@@ -41,17 +41,27 @@ def _bones(p):
 
 def test_confident_proposals_are_tracked_and_kept(walk):
     fit = _fit()
+    placed = np.setdiff1d(np.arange(20), DERIVED)
     for k in range(15):
         pos, st = fit.update(walk[k], np.full(20, 0.01))
         # reported Tracked once two frames before predict the place
         assert (st == (T if k >= 2 else I)).all()
-        np.testing.assert_allclose(pos, walk[k])
-    learned = np.median([_bones(walk[k]) for k in range(15)], axis=0)
-    np.testing.assert_allclose(fit.lengths[1:], learned, rtol=1e-9)
+        np.testing.assert_allclose(pos[placed], walk[k][placed])
+        # the hips go where they lie in the pelvis (HIP_DROP, HIP_SPREAD), a few cm off
+        # this performer's, whose hips are wider than the training motions' and lie 5 cm
+        # in front of HipCenter (the placement keeps HipCenter's depth across the trunk)
+        assert np.linalg.norm(pos[DERIVED] - walk[k][DERIVED], axis=1).max() < 0.07
+    # one length per bone and its mirror, the median of both sides' measurements; the
+    # walk's own bones (not those from the hips, which are placed)
+    own = [j for j in range(1, 20) if j not in DERIVED and PARENTS[j] not in DERIVED]
+    bones = np.array([_bones(walk[k]) for k in range(15)])
+    both = [np.median(np.concatenate([bones[:, j - 1], bones[:, MIRROR[j] - 1]])) for j in own]
+    np.testing.assert_array_equal(fit.lengths, fit.lengths[MIRROR])
+    np.testing.assert_allclose(fit.lengths[own], both, rtol=0.02)
+    learned = fit.lengths.copy()
     for k in range(15, 40):                    # afterwards they follow slowly
         fit.update(walk[k], np.full(20, 0.01))
-    # (the hips then go to the height HIP_DROP gives them, a cm or so off this performer's)
-    np.testing.assert_allclose(fit.lengths[1:], learned, rtol=0.04)
+    np.testing.assert_allclose(fit.lengths[1:], learned[1:], rtol=0.04)
 
 
 def test_missing_joint_is_inferred_from_the_previous_frame(walk):
@@ -64,11 +74,12 @@ def test_missing_joint_is_inferred_from_the_previous_frame(walk):
     prop[h] = np.nan
     conf = np.full(20, 0.01)
     conf[h] = 0.0
+    length = fit.lengths[h]
     pos, st = fit.update(prop, conf)
     assert st[h] == I and (st[SEEN[SEEN != h]] == T).all()
     # the previous offset to the wrist, at the learned length
     off = walk[9][h] - walk[9][w]
-    expect = walk[10][w] + off / np.linalg.norm(off) * fit.lengths[h]
+    expect = walk[10][w] + off / np.linalg.norm(off) * length
     np.testing.assert_allclose(pos[h], expect, atol=1e-9)
     assert np.linalg.norm(pos[h] - walk[10][h]) < 0.1
 
@@ -89,7 +100,8 @@ def test_a_joint_unseen_for_long_stays_where_it_was_from_its_parent(walk):
         prop[h] = np.nan
         pos, st = fit.update(prop, conf)
         assert st[h] == I
-    np.testing.assert_allclose(pos[h], walk[k][w] + last, atol=1e-9)
+    # (the learned length it was stretched to follows the right hand's measurements)
+    np.testing.assert_allclose(pos[h], walk[k][w] + last, atol=1e-3)
     # the guess is no prior: seen again, the hand goes where its parts are
     pos, st = fit.update(walk[k + 1], np.full(20, 0.01))
     np.testing.assert_allclose(pos[h], walk[k + 1][h])
@@ -117,7 +129,8 @@ def test_bad_bone_length_or_jump_is_not_tracked(walk):
 def test_the_pelvis_is_placed_below_the_spine(walk):
     """An arm across the pelvis pulls the HipCenter proposal down; once the bone is learned
     HipCenter goes at its length below Spine, on the line from ShoulderCenter, and the hips
-    at HIP_DROP of the trunk below it along that line, keeping their place across it."""
+    at HIP_DROP of the trunk below it along that line and HIP_SPREAD of it either side
+    across it, along the shoulders' line (not where their own proposals were)."""
     hc, sp, sc = (JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter"))
     fit = _fit()
     for k in range(20):
@@ -130,12 +143,13 @@ def test_the_pelvis_is_placed_below_the_spine(walk):
     up = (walk[20][sc] - walk[20][sp]) / np.linalg.norm(walk[20][sc] - walk[20][sp])
     np.testing.assert_allclose(pos[hc], walk[20][sp] - lower * up, atol=1e-9)
     assert np.linalg.norm(pos[hc] - walk[20][hc]) < 0.03
-    for h in DERIVED:
-        np.testing.assert_allclose((pos[h] - pos[hc]) @ up, -HIP_DROP * (lower + upper),
-                                   atol=1e-9)
-        across = lambda v: v - (v @ up) * up
-        np.testing.assert_allclose(across(pos[h]), across(prop[h]), atol=1e-9)
-        assert np.linalg.norm(pos[h] - walk[20][h]) < 0.05
+    shoulders = walk[20][JOINT_INDEX["ShoulderLeft"]] - walk[20][JOINT_INDEX["ShoulderRight"]]
+    side = shoulders - (shoulders @ up) * up
+    side /= np.linalg.norm(side)
+    for h, sign in zip(DERIVED, (1.0, -1.0)):
+        np.testing.assert_allclose(pos[h] - pos[hc], (lower + upper) * (
+            -HIP_DROP * up + sign * HIP_SPREAD * side), atol=1e-9)
+        assert np.linalg.norm(pos[h] - walk[20][h]) < 0.07
     # with Spine not where it was (not a good proposal) the pelvis keeps its own proposals
     prop = walk[21].copy()
     prop[hc] += [0.0, -0.12, 0.0]
@@ -245,10 +259,11 @@ def test_a_mode_that_does_not_fit_is_not_taken(walk, case):
     if case != "bone too long":
         assert np.linalg.norm(mode - walk[20][PARENTS[e]]) < 1.35 * fit.lengths[e] + 0.06
     cand, share = _candidates(e, [prop[e], mode], [1.0, share])
+    length = fit.lengths[e]
     pos, st = fit.update(prop, np.full(20, 0.01), cand, share)
     # the prior instead: the previous frame's offset to the shoulder
     off = walk[19][e] - walk[19][PARENTS[e]]
-    expect = walk[20][PARENTS[e]] + off / np.linalg.norm(off) * fit.lengths[e]
+    expect = walk[20][PARENTS[e]] + off / np.linalg.norm(off) * length
     assert st[e] == I
     np.testing.assert_allclose(pos[e], expect, atol=1e-9)
 
@@ -449,3 +464,56 @@ def test_both_sides_on_one_limb_take_the_side_blind_modes(walk):
                            np.array([-1.0, 0.0, 0.0]), pairs, right)
     np.testing.assert_allclose(pos[[l, r]], truth[[l, r]])
     np.testing.assert_allclose(c[[l, r]], [0.003, 0.004])
+
+
+def test_hip_spread_is_the_training_motions_own():
+    """HIP_SPREAD against the training motions' true joints: how far each hip lies from
+    HipCenter across the trunk along the shoulders' line, per length of the trunk's two
+    bones, median over the frames with the trunk within 20 degrees of upright."""
+    shares = []
+    for path in sorted(full_set("cmu").glob("cmu_01_*.bvh")):
+        p = Motion.load(path).positions
+        hc, sp, sc = (p[:, JOINT_INDEX[n]] for n in ("HipCenter", "Spine", "ShoulderCenter"))
+        up = (sc - sp) / np.linalg.norm(sc - sp, axis=1, keepdims=True)
+        trunk = np.linalg.norm(sp - hc, axis=1) + np.linalg.norm(sc - sp, axis=1)
+        tilt = np.degrees(np.arccos((sc - hc)[:, 1] / np.linalg.norm(sc - hc, axis=1)))
+        side = p[:, JOINT_INDEX["ShoulderLeft"]] - p[:, JOINT_INDEX["ShoulderRight"]]
+        side -= np.einsum("fi,fi->f", side, up)[:, None] * up
+        side /= np.linalg.norm(side, axis=1, keepdims=True)
+        for h, sign in zip(DERIVED, (1.0, -1.0)):
+            shares.append((sign * np.einsum("fi,fi->f", p[:, h] - hc, side) / trunk)[tilt < 20])
+    assert abs(np.median(np.concatenate(shares)) - HIP_SPREAD) < 0.01
+
+
+def test_hips_on_the_wrong_sides_are_placed_in_the_pelvis(walk):
+    """The forest's left and right of the pelvis swapped (as on real depth, about half the
+    time): the hips still go to their own sides of HipCenter, along the shoulders' line."""
+    fit = _fit_after(walk, 20)
+    prop = walk[20].copy()
+    prop[DERIVED] = prop[DERIVED[::-1]]
+    pos, st = fit.update(prop, np.full(20, 0.01))
+    for h in DERIVED:
+        assert np.linalg.norm(pos[h] - walk[20][h]) < 0.07
+    assert (st[DERIVED] == T).all()
+
+
+def test_a_knee_on_the_thigh_neither_teaches_its_length_nor_stays_there(walk):
+    """A right knee the forest places on the middle of the thigh in every frame: its thigh
+    and shin, out of a body's proportion, are not learned from, and the one length of both
+    thighs is the left one's; then a mode of its parts that fits that length is taken."""
+    kr, hr = JOINT_INDEX["KneeRight"], JOINT_INDEX["HipRight"]
+    kl = JOINT_INDEX["KneeLeft"]
+    fit = _fit()
+    for k in range(20):
+        prop = walk[k].copy()
+        prop[kr] = 0.5 * (walk[k][hr] + walk[k][kr])
+        fit.update(prop, np.full(20, 0.01))
+    assert fit.lengths[kr] == fit.lengths[kl]
+    thigh = np.median(np.linalg.norm(walk[:20, kl] - walk[:20, JOINT_INDEX["HipLeft"]], axis=1))
+    assert abs(fit.lengths[kr] - thigh) < 0.05
+    prop = walk[20].copy()
+    prop[kr] = 0.5 * (walk[20][hr] + walk[20][kr])
+    cand, share = _candidates(kr, [prop[kr], walk[20][kr] + 0.01], [1.0, 0.3])
+    pos, st = fit.update(prop, np.full(20, 0.01), cand, share)
+    np.testing.assert_allclose(pos[kr], walk[20][kr] + 0.01)
+    assert st[kr] == I
