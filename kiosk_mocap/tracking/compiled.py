@@ -464,3 +464,5 @@ def warm_up() -> None:
     support(np.zeros((1, 3)), np.ones((1, 1)), np.zeros((1, 1, 3)), np.ones(1))
     part = np.zeros((1, 1), np.float32)
     part_weights(part, part, part, np.ones(1), np.float32(0.5))
+    from .fused import warm_up as fused_warm_up
+    fused_warm_up()

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..skeleton import JOINT_COUNT
+from .features import BACKGROUND_M
 from .forest import FORMAT, Forest, forest_from_arrays, walk_thresholds
 from .proposals import DEFAULT_BANDWIDTH, no_blend
 
@@ -61,13 +62,24 @@ class TrackerModel:
         (and a cut-off forest), the two forests' weighted probabilities averaged over their
         trees, each tree counting the same (two cut-off trees beside ten others do not
         outweigh them). reference: the forests' numpy walk (`Forest.predict_reference`)."""
-        def predict(forest: Forest) -> np.ndarray:
-            walk = forest.predict_reference if reference else forest.predict
-            return walk(depth_m, rows, cols, focal)
+        if reference:
+            def predict(forest: Forest) -> np.ndarray:
+                return self._weighted(forest.predict_reference(depth_m, rows, cols, focal))
+        else:
+            from .compiled import framed_image
+            from .fused import PAIRWISE_MOST, weigh_parts
+            framed = framed_image(np.ascontiguousarray(depth_m, np.float32), BACKGROUND_M)
+            weight = self.part_weight.astype(np.float32)
 
-        probs = self._weighted(predict(self.forest))
+            def predict(forest: Forest) -> np.ndarray:
+                probs = forest.predict(depth_m, rows, cols, focal, framed)
+                if forest.classes > PAIRWISE_MOST:
+                    return self._weighted(probs)
+                return weigh_parts(probs, weight)         # the same numbers, in place
+
+        probs = predict(self.forest)
         if cut_off and self.cut_forest is not None:
-            cut = self._weighted(predict(self.cut_forest))
+            cut = predict(self.cut_forest)
             share = np.float32(self.cut_forest.trees
                                / (self.cut_forest.trees + self.forest.trees))
             probs = (np.float32(1) - share) * probs + share * cut

@@ -68,10 +68,7 @@ def squared_bone_distances(points: np.ndarray, start: np.ndarray, end: np.ndarra
     (B, 3) -> end: |p - a|^2 - t (2 (p - a).ab - t |ab|^2), t the projection clipped to the
     segment, from two (N, 3) x (3, B) products. In float32 about the segments' centre (half
     the memory traffic, twice as fast; errors of a few micrometres)."""
-    centre = start.mean(axis=0)
-    p = (points - centre).astype(np.float32)
-    a = (start - centre).astype(np.float32)
-    axis = (end - start).astype(np.float32)
+    p, a, axis = _about_centre(points, start, end)
     length2 = np.maximum(np.einsum("bk,bk->b", axis, axis), np.float32(1e-12))
     along = p @ axis.T - np.einsum("bk,bk->b", a, axis)                  # (p - a).ab
     to_start = (np.einsum("nk,nk->n", p, p)[:, None] - 2.0 * (p @ a.T)
@@ -80,11 +77,23 @@ def squared_bone_distances(points: np.ndarray, start: np.ndarray, end: np.ndarra
     return np.maximum(to_start - t * (2.0 * along - t * length2), 0.0)
 
 
+def _about_centre(points: np.ndarray, start: np.ndarray, end: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points and the segments' starts about the segments' centre, and the segments
+    start -> end, float32."""
+    centre = start.mean(axis=0)
+    return ((points - centre).astype(np.float32), (start - centre).astype(np.float32),
+            (end - start).astype(np.float32))
+
+
 def skeleton_prior(points: np.ndarray, probs: np.ndarray, skeleton: np.ndarray | None,
-                   sigma_m: float = SIGMA_M, floor: float = FLOOR) -> np.ndarray:
+                   sigma_m: float = SIGMA_M, floor: float = FLOOR, reference: bool = False
+                   ) -> np.ndarray:
     """probs (N, classes) with each pixel's limb parts re-weighted by the skeleton (20, 3)
     (nan joints: their parts keep the forest's share); points (N, 3) in the same camera
-    space. Returns a new array; without a skeleton, probs itself."""
+    space. Returns a new array; without a skeleton, probs itself. Compiled
+    (`fused.bone_exponents`, `fused.reweigh_limbs`: the same numbers) unless `reference`
+    or probabilities other than float32."""
     if skeleton is None:
         return probs
     seen = np.isfinite(skeleton[BONE_START]).all(axis=1) & \
@@ -92,6 +101,13 @@ def skeleton_prior(points: np.ndarray, probs: np.ndarray, skeleton: np.ndarray |
     if not seen.any():
         return probs
     parts = LIMB_PARTS[seen]
+    from .fused import PAIRWISE_MOST, bone_exponents, reweigh_limbs
+    if not reference and probs.dtype == np.float32 and len(parts) <= PAIRWISE_MOST:
+        p, a, axis = _about_centre(points, skeleton[BONE_START[seen]], skeleton[BONE_END[seen]])
+        # the matrix products and the exp as numpy computes them, the rest in two passes
+        x = bone_exponents(p, a, axis, p @ axis.T, p @ a.T, np.float32(-0.5 / sigma_m ** 2))
+        return reweigh_limbs(np.ascontiguousarray(probs), np.exp(x, out=x), parts,
+                             np.float32(floor), np.finfo(np.float32).tiny)
     d2 = squared_bone_distances(points, skeleton[BONE_START[seen]], skeleton[BONE_END[seen]])
     gain = np.exp(d2 * np.float32(-0.5 / sigma_m ** 2)) + np.float32(floor)
     gain = gain.astype(probs.dtype)

@@ -399,7 +399,8 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     point stands for pixel_step^2 pixels), so the confidence is an area. blend (20,): for the
     BOUNDARY joints the share along the line between their two parts' modes (nan: use the
     mode of the pooled parts). seeds: mean-shift seeds per joint (`mean_shift`);
-    reference: the numpy mean shift and `support` instead of the compiled ones."""
+    reference: the numpy weights, mean shift and bookkeeping after it (`after_shift`)
+    instead of the compiled ones."""
     pooled = probs @ pooling_matrix(probs.shape[1])            # (N, 20)
     pooled = np.concatenate([pooled, probs @ _boundary_matrix(probs.shape[1])], axis=1)
     z = points[:, 2]
@@ -416,7 +417,6 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
         lm, rm = _pair_matrices(probs.shape[1])
         every, wl, wr = part_weights(pooled, probs @ lm, probs @ rm, area,
                                      pooled.dtype.type(min_prob))   # compared as numpy does
-        w = every[:rows]
     bw = np.concatenate([bandwidth, np.repeat(bandwidth[_BOUNDARY_JOINTS], 2)])
     pair_bw = 0.5 * (bandwidth[PAIRS] + bandwidth[PAIR_RIGHT])
     # one mean shift for the joints, the boundary parts and the pairs
@@ -424,13 +424,30 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
     seed_modes, seed_dens = mean_shift(points, every, np.concatenate([bw, pair_bw]),
                                        seeds=seeds, every_seed=True, seed_share=share,
                                        reference=reference)
+    after = after_shift if reference else _compiled_after_shift
+    pushed, near, modes, ends, pm, pc, pl, cand, share = after(
+        points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw, push_m, blend)
+    side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
+                     pushed[JOINT_NAMES.index("ShoulderCenter")])
+    width = pelvis_width(points, probs, side, modes[JOINT_NAMES.index("HipCenter")])
+    return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share, width)
+
+
+def after_shift(points: np.ndarray, every: np.ndarray, wl: np.ndarray, wr: np.ndarray,
+                seed_modes: np.ndarray, seed_dens: np.ndarray, bandwidth: np.ndarray,
+                pair_bw: np.ndarray, push_m: np.ndarray, blend: np.ndarray | None) -> tuple:
+    """What `propose` makes of the mean shift's modes (20 + 2B + P, K, 3) and densities
+    from every seed, in numpy: the pushed positions, their support, the modes before the
+    push (the boundary joints on their line), the boundary ends, the pairs' candidates
+    (`pair_candidates`), every seed's mode pushed in and its share of the densest.
+    `fused.after_shift` computes the same numbers in one compiled pass."""
+    rows = every.shape[0] - len(PAIRS)
     best = np.argmax(seed_dens[:rows], axis=1)
     all_modes = seed_modes[np.arange(rows), best]
     modes = all_modes[:JOINT_COUNT].copy()
     ends = all_modes[JOINT_COUNT:].reshape(-1, 2, 3)           # (B, 2, 3)
-    w = w[:JOINT_COUNT]
     # confidence: supporting area within two bandwidths
-    near = support(points, w, modes[:, None], 2 * bandwidth, reference)[:, 0]
+    near = support(points, every[:JOINT_COUNT], modes[:, None], 2 * bandwidth, True)[:, 0]
     if blend is not None:
         a = blend[_BOUNDARY_JOINTS]
         line = ends[:, 0] + np.nan_to_num(a)[:, None] * (ends[:, 1] - ends[:, 0])
@@ -438,11 +455,16 @@ def propose(points: np.ndarray, probs: np.ndarray, focal: float, pixel_step: flo
         modes[_BOUNDARY_JOINTS[good]] = line[good]
     pushed = push_in(modes, push_m)
     pm, pc, pl = pair_candidates(points, seed_modes[rows:], seed_dens[rows:], wl, wr, pair_bw,
-                                 push_m, reference)
-    side = side_axis(points, probs, pushed[JOINT_NAMES.index("HipCenter")],
-                     pushed[JOINT_NAMES.index("ShoulderCenter")])
+                                 push_m, True)
     cand = push_in(seed_modes[:JOINT_COUNT], push_m)
     dens = seed_dens[:JOINT_COUNT]
     share = dens / np.maximum(dens.max(axis=1, keepdims=True), 1e-300)
-    width = pelvis_width(points, probs, side, modes[JOINT_NAMES.index("HipCenter")])
-    return Proposals(pushed, near, modes, ends, pm, pc, pl, side, cand, share, width)
+    return pushed, near, modes, ends, pm, pc, pl, cand, share
+
+
+def _compiled_after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw,
+                          push_m, blend) -> tuple:
+    from .fused import after_shift as compiled
+    return compiled(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw,
+                    push_m, no_blend() if blend is None else np.asarray(blend, np.float64),
+                    _BOUNDARY_JOINTS, PAIRS, PAIR_RIGHT, PAIR_SEPARATION_M, JOINT_COUNT)

@@ -121,7 +121,11 @@ class Tracker:
         step = max(1, int(math.ceil(math.sqrt(count / self.max_points))))
         rows, cols = np.nonzero(mask[::step, ::step])          # the grid's pixels, in order
         rows, cols = rows * step, cols * step
-        depth_m = person_depth(depth_mm, mask)
+        if self.reference:
+            depth_m = person_depth(depth_mm, mask)
+        else:
+            from .fused import person_depth as compiled_person_depth
+            depth_m = compiled_person_depth(depth_mm, mask, BACKGROUND_M)
         cut = bottom_cut_rows(mask, depth_mm, self.intrinsics.fx)
         if cut is not None:                     # cut off at the bottom: the body goes on
             depth_m = continue_below(depth_m, mask, cut, self.intrinsics.fx, BACKGROUND_M)
@@ -209,7 +213,8 @@ class Tracker:
         top_cut = top_cut_width(mask, d, self.intrinsics.fx)
         points, probs, step = self.classify(d, mask, top_cut)
         probs = skeleton_prior(points, probs, predict(self.fit.previous, self.fit.earlier,
-                                                      LEAD * self.fit.ahead(frames)))
+                                                      LEAD * self.fit.ahead(frames)),
+                               reference=self.reference)
         m = self.model
         props = propose(points, probs, self.intrinsics.fx, step, self.push_m(), m.bandwidth,
                         m.blend, seeds=self.seeds, reference=self.reference)

@@ -9,8 +9,10 @@ import pytest
 from kiosk_mocap.body.motion import Motion
 from kiosk_mocap.body.stage import StageOptions, build_sequence
 from kiosk_mocap.sensor.depth import DepthIntrinsics
-from kiosk_mocap.tracking import compiled
-from kiosk_mocap.tracking.features import person_depth
+from kiosk_mocap.tracking import compiled, fused
+from kiosk_mocap.tracking import proposals as proposals_mod
+from kiosk_mocap.tracking.features import BACKGROUND_M, person_depth
+from kiosk_mocap.tracking.prior import predict, skeleton_prior
 from kiosk_mocap.tracking.model import TrackerModel
 from kiosk_mocap.tracking.proposals import mean_shift
 from kiosk_mocap.tracking.segmentation import Segmenter
@@ -176,7 +178,9 @@ def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     # the frames ran the kernels `warm_up` compiled: none was compiled (or loaded) anew in
     # a frame, which would stall it
     for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support,
-                   compiled.part_weights):
+                   compiled.part_weights, compiled.framed_image, fused.person_depth,
+                   fused.weigh_parts, fused.bone_exponents, fused.reweigh_limbs,
+                   fused.after_shift):
         assert len(kernel.signatures) == 1, kernel.signatures
 
 
@@ -186,3 +190,58 @@ def test_the_mean_shifts_exp_is_maths_to_the_last_place():
     exact = np.exp(xs)
     assert (np.abs(ours - exact) <= np.spacing(exact)).all()       # one unit, at most
     assert compiled.exp_nonpositive(-701.0) == 0.0 and compiled.exp_nonpositive(0.0) == 1.0
+
+
+def test_the_fused_glue_gives_the_numpy_glues_numbers_bit_for_bit(model):
+    seq = build_sequence(Motion.load(CLIP), StageOptions(distance=2.2, body=13, seed=4,
+                                                         width=640))
+    tracker = Tracker(seq.camera.intrinsics, model, reference=True)
+    for k in range(0, 30, 3):
+        tracker.update(seq.frame(k).mm)
+    d = tracker.tracking_frame(seq.frame(33).mm)
+    mask = tracker.segmenter.update(d).mask() & (d > 0)
+    np.testing.assert_array_equal(fused.person_depth(d, mask, BACKGROUND_M),
+                                  person_depth(d, mask))
+    points, probs, step = tracker.classify(d, mask)
+    rows, cols = np.nonzero(mask[::step, ::step])
+    dm = person_depth(d, mask)
+    for cut_off in (False, True):                # the cut-off forest's share blended in
+        np.testing.assert_array_equal(
+            model.part_probabilities(dm, rows * step, cols * step, tracker.intrinsics.fx,
+                                     cut_off),
+            model.part_probabilities(dm, rows * step, cols * step, tracker.intrinsics.fx,
+                                     cut_off, reference=True))
+    skeleton = predict(tracker.fit.previous, tracker.fit.earlier)
+    assert np.isfinite(skeleton).all()
+    prior = skeleton_prior(points, probs, skeleton)
+    np.testing.assert_array_equal(prior, skeleton_prior(points, probs, skeleton,
+                                                        reference=True))
+    assert not np.array_equal(prior, probs)
+    # the bookkeeping after the mean shift, both ways from the same modes
+    m = model
+    pooled = prior @ proposals_mod.pooling_matrix(prior.shape[1])
+    pooled = np.concatenate([pooled, prior @ proposals_mod._boundary_matrix(prior.shape[1])],
+                            axis=1)
+    area = (points[:, 2] / tracker.intrinsics.fx * step) ** 2
+    lm, rm = proposals_mod._pair_matrices(prior.shape[1])
+    every, wl, wr = compiled.part_weights(pooled, prior @ lm, prior @ rm, area,
+                                          np.float32(0.14))
+    pair_bw = 0.5 * (m.bandwidth[proposals_mod.PAIRS] + m.bandwidth[proposals_mod.PAIR_RIGHT])
+    bw = np.concatenate([m.bandwidth, np.repeat(m.bandwidth[proposals_mod._BOUNDARY_JOINTS], 2),
+                         pair_bw])
+    share = np.concatenate([np.zeros(len(pooled[0])), np.ones(len(proposals_mod.PAIRS))])
+    modes, dens = mean_shift(points, every, bw, every_seed=True, seed_share=share)
+    push = tracker.push_m()
+    for blend in (m.blend, None):
+        ours = proposals_mod._compiled_after_shift(points, every, wl, wr, modes, dens,
+                                                   m.bandwidth, pair_bw, push, blend)
+        theirs = proposals_mod.after_shift(points, every, wl, wr, modes, dens, m.bandwidth,
+                                           pair_bw, push, blend)
+        # the support's sums (near, pair_conf, pair_left) run in another order
+        # (`proposals.support`), the rest is the same arithmetic
+        for k, (a, b) in enumerate(zip(ours, theirs)):
+            if k in (1, 5, 6):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=0)
+            else:
+                np.testing.assert_array_equal(a, b)
+    assert np.isfinite(ours[0]).all() and np.isfinite(ours[4]).any()

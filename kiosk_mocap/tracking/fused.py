@@ -1,0 +1,240 @@
+"""The tracker's per-frame numpy glue fused into a few compiled passes (numba, as
+`compiled.py`): the person's depth image, the forest's part weighting, the skeleton prior's
+bone distances and re-weighting, the proposals' bookkeeping around the mean shift, and the
+joint filter. Each does the arithmetic of the numpy code it stands in for
+(`features.person_depth`, `TrackerModel._weighted`, `prior.skeleton_prior`,
+`proposals.propose`, `smoothing.JointFilter`), which stays as the reference
+(`Tracker(reference=True)`), in the same order: the same numbers bit for bit. Matrix
+products (whose order of sums the BLAS picks by the matrices' sizes) and numpy's exp stay
+numpy's, called between the passes.
+
+numpy sums a contiguous row of 8 or more numbers pairwise (eight running sums, then a
+tree of them, `_row_sum`), fewer in order, and the rows of a column-major array in order;
+the passes sum as it does. The glue's cost was numpy's per call, microseconds each for
+arrays of a few hundred numbers, a few dozen calls a frame, and the copies between them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .compiled import _jit, support
+
+
+@_jit
+def person_depth(depth_mm, mask, background):
+    """(H, W) float32 metres of the mask's pixels with a reading, `background` elsewhere,
+    as `features.person_depth`."""
+    h, w = depth_mm.shape
+    out = np.empty((h, w), np.float32)
+    mm = np.float32(0.001)
+    for r in range(h):
+        for c in range(w):
+            d = np.float32(depth_mm[r, c]) * mm
+            out[r, c] = d if mask[r, c] and d > 0 else background
+    return out
+
+
+@_jit
+def _row_sum(row, n):
+    """numpy's sum of row[:n] (float32): in order below 8 numbers; up to 128 by its
+    pairwise scheme, eight running sums combined as a tree."""
+    if n < 8:
+        s = np.float32(0.0)
+        for k in range(n):
+            s = s + row[k] if k > 0 else row[0]
+        return s
+    r0, r1, r2, r3 = row[0], row[1], row[2], row[3]
+    r4, r5, r6, r7 = row[4], row[5], row[6], row[7]
+    k = 8
+    while k + 8 <= n:
+        r0 += row[k]
+        r1 += row[k + 1]
+        r2 += row[k + 2]
+        r3 += row[k + 3]
+        r4 += row[k + 4]
+        r5 += row[k + 5]
+        r6 += row[k + 6]
+        r7 += row[k + 7]
+        k += 8
+    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while k < n:
+        s += row[k]
+        k += 1
+    return s
+
+
+@_jit
+def weigh_parts(probs, weight):
+    """`TrackerModel._weighted` in place: each row (N, C) times weight (C,) float32, then
+    over its sum (at least 1e-12). C at most 128 (`PAIRWISE_MOST`)."""
+    n, classes = probs.shape
+    tiny = np.float32(1e-12)
+    for i in range(n):
+        row = probs[i]
+        for k in range(classes):
+            row[k] = row[k] * weight[k]
+        s = max(_row_sum(row, classes), tiny)
+        for k in range(classes):
+            row[k] = row[k] / s
+    return probs
+
+
+PAIRWISE_MOST = 128
+
+
+@_jit
+def bone_exponents(p, a, axis, along_ab, p_dot_a, exponent):
+    """`prior.squared_bone_distances` from its two matrix products (N, B), p @ axis.T and
+    p @ a.T (float32, about the segments' centre), times `exponent`: the argument of the
+    prior's exp, (N, B) float32."""
+    n, b_count = along_ab.shape
+    out = np.empty((n, b_count), np.float32)
+    length2 = np.empty(b_count, np.float32)
+    a_axis = np.empty(b_count, np.float32)
+    a_a = np.empty(b_count, np.float32)
+    tiny = np.float32(1e-12)
+    two = np.float32(2.0)
+    zero, one = np.float32(0.0), np.float32(1.0)
+    for b in range(b_count):
+        length2[b] = max((axis[b, 0] * axis[b, 0] + axis[b, 1] * axis[b, 1])
+                         + axis[b, 2] * axis[b, 2], tiny)
+        a_axis[b] = (a[b, 0] * axis[b, 0] + a[b, 1] * axis[b, 1]) + a[b, 2] * axis[b, 2]
+        a_a[b] = (a[b, 0] * a[b, 0] + a[b, 1] * a[b, 1]) + a[b, 2] * a[b, 2]
+    for i in range(n):
+        p_p = (p[i, 0] * p[i, 0] + p[i, 1] * p[i, 1]) + p[i, 2] * p[i, 2]
+        for b in range(b_count):
+            along = along_ab[i, b] - a_axis[b]
+            to_start = (p_p - two * p_dot_a[i, b]) + a_a[b]
+            t = min(max(along / length2[b], zero), one)
+            out[i, b] = max(to_start - t * (two * along - t * length2[b]), zero) * exponent
+    return out
+
+
+@_jit
+def reweigh_limbs(probs, gain, parts, floor, tiny):
+    """`prior.skeleton_prior`'s re-weighting: probs (N, classes) float32 with the limb
+    columns `parts` (B,) times gain (N, B) (exp of `bone_exponents`) + floor, scaled back
+    to the limb parts' total (over at least `tiny`); a new array."""
+    n, b_count = gain.shape
+    out = probs.copy()
+    limb = np.empty(b_count, np.float32)
+    weighted = np.empty(b_count, np.float32)
+    for i in range(n):
+        for b in range(b_count):
+            limb[b] = probs[i, parts[b]]
+            weighted[b] = limb[b] * (gain[i, b] + floor)
+        # numpy's gather of the limb columns comes out column-major, and its row sums
+        # then add the columns in order; the product is row-major, summed pairwise
+        total = limb[0]
+        for b in range(1, b_count):
+            total += limb[b]
+        scale = total / max(_row_sum(weighted, b_count), tiny)
+        for b in range(b_count):
+            out[i, parts[b]] = weighted[b] * scale
+    return out
+
+
+@_jit
+def _pushed(x, y, z, push):
+    """A surface point moved away from the sensor along its ray by `push` of depth, as
+    `proposals.push_in`."""
+    f = (z + push) / z
+    return x * f, y * f, z * f
+
+
+@_jit
+def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw, push_m,
+                blend, boundary_joints, pairs, pair_right, separation, joints):
+    """What `proposals.propose` makes of the mean shift's modes (J + 2B + P, K, 3) and
+    densities, as it does in numpy: each joint's densest mode and its support within two
+    bandwidths, the BOUNDARY joints placed along their parts' line, pushed in; the
+    boundary ends; the pairs' side-blind candidates (`proposals.pair_candidates`); every
+    seed's mode pushed in and its share of the densest. blend (J,) nan: not learned."""
+    k_count = seed_modes.shape[1]
+    rows = every.shape[0] - pairs.shape[0]
+    b_count = boundary_joints.shape[0]
+    p_count = pairs.shape[0]
+    # the densest mode of every row of the joints and the boundary parts (first of equals)
+    all_modes = np.empty((rows, 3))
+    for j in range(rows):
+        best = 0
+        for s in range(1, k_count):
+            if seed_dens[j, s] > seed_dens[j, best]:
+                best = s
+        all_modes[j] = seed_modes[j, best]
+    modes = all_modes[:joints].copy()
+    ends = all_modes[joints:].copy().reshape(b_count, 2, 3)
+    near = support(points, every, modes.reshape(joints, 1, 3), 2 * bandwidth)[:, 0]
+    for b in range(b_count):
+        share = blend[boundary_joints[b]]
+        if not math.isfinite(share):
+            continue
+        line = ends[b, 0] + share * (ends[b, 1] - ends[b, 0])
+        if math.isfinite(line[0]) and math.isfinite(line[1]) and math.isfinite(line[2]):
+            modes[boundary_joints[b]] = line
+    pushed = np.empty((joints, 3))
+    for j in range(joints):
+        pushed[j, 0], pushed[j, 1], pushed[j, 2] = _pushed(modes[j, 0], modes[j, 1],
+                                                           modes[j, 2], push_m[j])
+    # the pairs: the densest mode and the densest of those farther than `separation`
+    pair_modes = np.full((p_count, 2, 3), np.nan)
+    for p in range(p_count):
+        m, dens = seed_modes[rows + p], seed_dens[rows + p]
+        first = 0
+        for s in range(1, k_count):
+            if dens[s] > dens[first]:
+                first = s
+        pair_modes[p, 0] = m[first]
+        second, top = 0, -1.0
+        for s in range(k_count):
+            d = math.sqrt(((m[s, 0] - m[first, 0]) * (m[s, 0] - m[first, 0])
+                           + (m[s, 1] - m[first, 1]) * (m[s, 1] - m[first, 1]))
+                          + (m[s, 2] - m[first, 2]) * (m[s, 2] - m[first, 2]))
+            value = dens[s] if d > separation else -1.0
+            if value > top:
+                second, top = s, value
+        d = math.sqrt(((m[second, 0] - m[first, 0]) * (m[second, 0] - m[first, 0])
+                       + (m[second, 1] - m[first, 1]) * (m[second, 1] - m[first, 1]))
+                      + (m[second, 2] - m[first, 2]) * (m[second, 2] - m[first, 2]))
+        if d > separation and dens[second] > 0:
+            pair_modes[p, 1] = m[second]
+    sl = support(points, wl, pair_modes, 2 * pair_bw)
+    sr = support(points, wr, pair_modes, 2 * pair_bw)
+    pair_conf = sl + sr
+    pair_left = np.empty((p_count, 2))
+    for p in range(p_count):
+        push = 0.5 * (push_m[pairs[p]] + push_m[pair_right[p]])
+        for e in range(2):
+            c = pair_conf[p, e]
+            pair_left[p, e] = sl[p, e] / max(c, 1e-12) if c > 0 else 0.5
+            pair_modes[p, e, 0], pair_modes[p, e, 1], pair_modes[p, e, 2] = _pushed(
+                pair_modes[p, e, 0], pair_modes[p, e, 1], pair_modes[p, e, 2], push)
+    cand = np.empty((joints, k_count, 3))
+    share = np.empty((joints, k_count))
+    for j in range(joints):
+        top = seed_dens[j, 0]
+        for s in range(1, k_count):
+            top = max(top, seed_dens[j, s])
+        top = max(top, 1e-300)
+        for s in range(k_count):
+            cand[j, s, 0], cand[j, s, 1], cand[j, s, 2] = _pushed(
+                seed_modes[j, s, 0], seed_modes[j, s, 1], seed_modes[j, s, 2], push_m[j])
+            share[j, s] = seed_dens[j, s] / top
+    return pushed, near, modes, ends, pair_modes, pair_conf, pair_left, cand, share
+
+
+def warm_up() -> None:
+    """Compile the passes (or load them from numba's cache) on tiny inputs of the types a
+    frame gives them, so that no frame waits for it (`compiled.warm_up`)."""
+    person_depth(np.zeros((1, 1), np.uint16), np.ones((1, 1), bool), np.float32(10.0))
+    f32 = np.ones((1, 3), np.float32)
+    weigh_parts(f32.copy(), np.ones(3, np.float32))
+    x = bone_exponents(f32, f32, f32, f32[:, :1].copy(), f32[:, :1].copy(), np.float32(-1))
+    reweigh_limbs(f32, x, np.zeros(1, np.int64), np.float32(0.05), np.float32(1e-38))
+    i1 = np.zeros(1, np.int64)
+    one = np.ones(1)
+    after_shift(np.ones((1, 3)), np.ones((4, 1)), np.ones((1, 1)), np.ones((1, 1)),
+                np.ones((4, 1, 3)), np.ones((4, 1)), one, one, one, one, i1, i1, i1, 0.1, 1)
