@@ -15,12 +15,13 @@ from kiosk_mocap.body.scene import Box, Room
 from kiosk_mocap.body.sequence import Sequence
 from kiosk_mocap.sensor.depth import DepthIntrinsics
 from kiosk_mocap.tracking.segmentation import Segmenter
-from kiosk_mocap.tracking.segmentation import compiled
+from kiosk_mocap.tracking.segmentation import compiled, grow
 from realdata import DATA, full_set
 
 # the compiled passes
 KERNELS = ("candidates", "regions_of", "region_pixels", "people_pixels", "write_players",
-           "follow_thresholds", "player_sums", "label4", "reattach", "jumps")
+           "follow_thresholds", "player_sums", "label4", "reattach", "jumps", "free_regions",
+           "extent", "border_pairs")
 # the state a frame leaves for the next
 STATE = ("background", "_lower", "_upper", "_floor_limit", "_revealed_at", "_suspect",
          "_released", "_previous")
@@ -57,6 +58,7 @@ def _utd(name):
 
 
 def test_label4_numbers_regions_as_scipy_does():
+    assert compiled._NEAR == grow._NEAR_OFFSETS           # the border pairs' neighbours
     rng = np.random.default_rng(5)
     masks = [np.zeros((3, 4), bool), np.ones((3, 4), bool), np.ones((1, 7), bool),
              np.eye(6, dtype=bool), np.ones((6, 1), bool)]

@@ -242,28 +242,135 @@ def regions_of(depth_mm, mask, r0, r1, c0, c1, jump_mm, jump_div, no_reading):
 
 
 @_jit
+def free_regions(depth_mm, players, floor_limit, r0, r1, c0, c1, jump_mm, jump_div,
+                 no_reading):
+    """`grow`'s regions of no one in the window rows r0..r1-1, columns c0..c1-1 of the
+    image: the readings of no player not beyond floor_limit, cut at depth jumps (`jumps`)
+    and labelled 4-connected (`label4`): (depth, threshold, cut, free, labels, count) of
+    the window."""
+    depth, threshold, cut = jumps(np.ascontiguousarray(depth_mm[r0:r1, c0:c1]), jump_mm,
+                                  jump_div, no_reading)
+    h, w = r1 - r0, c1 - c0
+    free = np.empty((h, w), np.bool_)
+    whole = np.empty((h, w), np.bool_)
+    for r in range(h):
+        for c in range(w):
+            d = depth_mm[r + r0, c + c0]
+            no_one = (d > 0) & (players[r + r0, c + c0] == 0) & (d <= floor_limit[r + r0, c + c0])
+            free[r, c] = no_one
+            whole[r, c] = no_one & (not cut[r, c])
+    labels, count = label4(whole)
+    return depth, threshold, cut, free, labels, count
+
+
+# `grow._NEAR_OFFSETS`: neighbours one and two pixels away in the four directions
+_NEAR = ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2), (2, 0), (-2, 0))
+
+
+@_jit
+def border_pairs(labels, count, depth, threshold, players, revealed_at, r0, c0, since,
+                 reach, jump_mm, no_reading, slots):
+    """`grow.Grow._border_pairs` of the window at r0, c0 of the image: its `labels`, `depth`
+    and `threshold` (h, w); `players` and `revealed_at` the whole image's (a pixel revealed
+    at `since` or later is recent); outside the window no region, no player, no reading,
+    the threshold jump_mm. Over the pixels of a region with a pixel of none within two
+    (the only ones with a neighbour of another region or a player), neighbour by neighbour
+    in `_NEAR` order: (contact (count + 1, slots), beside (count + 1, slots), revealed
+    (count + 1,), float64 counts as numpy's bincounts add them; links (k, 3) int64 in the
+    numpy order)."""
+    h, w = labels.shape
+    border = np.empty(h * w, np.int64)
+    n = 0
+    for r in range(h):
+        for c in range(w):
+            if labels[r, c] == 0:
+                continue
+            for dv, du in _NEAR:
+                rr, cc = r + dv, c + du
+                if rr < 0 or rr >= h or cc < 0 or cc >= w or labels[rr, cc] == 0:
+                    border[n] = r * w + c
+                    n += 1
+                    break
+    contact = np.zeros((count + 1, slots), np.int64)
+    beside = np.zeros((count + 1, slots), np.int64)
+    revealed = np.zeros(count + 1, np.int64)
+    links = np.empty((len(_NEAR) * n, 3), np.int64)
+    k = 0
+    for dv, du in _NEAR:
+        step = abs(dv) + abs(du) == 1
+        for b in range(n):
+            r, c = border[b] // w, border[b] % w
+            region = labels[r, c]
+            rr, cc = r + dv, c + du
+            if 0 <= rr < h and 0 <= cc < w:
+                other = labels[rr, cc]
+                player = players[r0 + rr, c0 + cc]
+                neighbour_depth = np.int32(depth[rr, cc])
+                neighbour_threshold = threshold[rr, cc]
+                recent = revealed_at[r0 + rr, c0 + cc] >= since
+            else:
+                other, player, recent = 0, 0, False
+                neighbour_depth = np.int32(no_reading)
+                neighbour_threshold = jump_mm
+            gap = abs(np.int32(depth[r, c]) - neighbour_depth)
+            continuous = gap <= min(threshold[r, c], neighbour_threshold)
+            near = gap <= reach
+            if step:
+                if player > 0 and continuous:
+                    contact[region, player] += 1
+                if recent and other != region:
+                    revealed[region] += 1
+            if player > 0 and near:
+                beside[region, player] += 1
+            if other > 0 and other != region and near:
+                links[k, 0] = region
+                links[k, 1] = other
+                links[k, 2] = step and continuous
+                k += 1
+    return (contact.astype(np.float64), beside.astype(np.float64),
+            revealed.astype(np.float64), links[:k].copy())
+
+
+@_jit
+def extent(players, previous, chosen):
+    """The box (r0, r1, c0, c1; r1 = 0 for none) of the pixels where `players` or
+    `previous` (H, W) hold a player that `chosen` (256,) is true for."""
+    h, w = players.shape
+    r0, r1, c0, c1 = h, 0, w, 0
+    for r in range(h):
+        for c in range(w):
+            if chosen[players[r, c]] | chosen[previous[r, c]]:
+                r0 = min(r0, r)
+                r1 = r + 1
+                c0 = min(c0, c)
+                c1 = max(c1, c + 1)
+    return r0, r1, c0, c1
+
+
+@_jit
 def region_pixels(labels, depth_mm, row0, col0, bins, image_rows):
     """`regions.RegionStats` of a labelled box (its first row and column in the image row0,
-    col0) in one pass: per pixel of a region, row by row, (flat index in the box, label,
-    depth float64, image row, image column); per label 0..bins-1 (count, mean depth, mean
-    column, top row, bottom row (image_rows and -1 for none), sum of depth^2); depth_mm is
-    the whole image. The sums are of integers under 2^53, which float64 adds exactly in any
-    order (numpy's bincount): here as integers, a run of one label in registers."""
+    col0) in one pass: per pixel of a region, row by row, (label, depth float64, image row,
+    image column, int32: the fewer bytes written, the sooner done); per label 0..bins-1
+    (count, mean depth, mean column, top row, bottom row (image_rows and -1 for none), sum
+    of depth^2); depth_mm is the whole image. The sums are of integers under 2^53, which
+    float64 adds exactly in any order (numpy's bincount): here as integers, a run of one
+    label in registers."""
     none_u8 = np.zeros((1, 1), np.uint8)
     none_u16 = np.zeros((1, 1), np.uint16)
     return _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, False, none_u8,
-                          none_u16, np.zeros((1, 1), np.float32), none_u16, 0.0, 1)[:11]
+                          none_u16, np.zeros((1, 1), np.float32), none_u16, 0.0, 1)[:10]
 
 
 @_jit
 def people_pixels(labels, depth_mm, row0, col0, bins, image_rows, previous, previous_depth,
                   background, upper, gate_mm, slots):
     """`region_pixels`, and in the same pass what `people` reads off the last frame and the
-    background per pixel: (... the 11 of `region_pixels`, the player each pixel carries
+    background per pixel: (... the 10 of `region_pixels`, the player each pixel carries
     from the last frame (`previous`, 0 where its depth moved by more than gate_mm from
-    `previous_depth`); per region the pixels carrying each player (bins, slots); per region
-    the pixels read farther than `upper` or where the background is unknown, float64: a
-    count, as numpy's bincount of ones adds it exactly)."""
+    `previous_depth`), int32; per region the pixels carrying each player (bins, slots); per
+    region the pixels read farther than `upper` or where the background is unknown,
+    float64: a count, as numpy's bincount of ones adds it exactly)."""
     return _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, True, previous,
                           previous_depth, background, upper, gate_mm, slots)
 
@@ -276,18 +383,17 @@ def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previ
     for r in range(h):
         for c in range(w):
             m += labels[r, c] != 0
-    index = np.empty(m, np.int64)
-    region = np.empty(m, np.int64)
+    region = np.empty(m, np.int32)
     depth = np.empty(m, np.float64)
-    rows = np.empty(m, np.int64)
-    columns = np.empty(m, np.int64)
+    rows = np.empty(m, np.int32)
+    columns = np.empty(m, np.int32)
     count = np.zeros(bins, np.int64)
     depth_sum = np.zeros(bins, np.int64)
     column_sum = np.zeros(bins, np.int64)
     square_sum = np.zeros(bins, np.int64)
     top = np.full(bins, image_rows, np.int64)
     bottom = np.full(bins, -1, np.int64)
-    carry = np.zeros(m if people else 0, np.int64)
+    carry = np.zeros(m if people else 0, np.int32)
     overlap = np.zeros((bins if people else 0, slots), np.int64)
     behind = np.zeros(bins, np.int64)
     i = 0
@@ -311,7 +417,6 @@ def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previ
             column = c + col0
             reading = depth_mm[row, column]
             z = np.int64(reading)
-            index[i] = r * w + c
             region[i] = k
             depth[i] = z
             rows[i] = row
@@ -322,7 +427,7 @@ def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previ
             c_sum += column
             if people:
                 held = not abs(np.float64(z) - np.float64(previous_depth[row, column])) > gate_mm
-                p = np.int64(previous[row, column]) if held else 0
+                p = np.int32(previous[row, column]) if held else np.int32(0)
                 carry[i] = p
                 overlap[k, p] += 1
                 behind_sum += (background[row, column] == 0) | (reading > upper[row, column])
@@ -333,7 +438,7 @@ def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previ
         n = max(count[k], 1)
         mean_mm[k] = np.float64(depth_sum[k]) / n
         mean_u[k] = np.float64(column_sum[k]) / n
-    return (index, region, depth, rows, columns, count, mean_mm, mean_u, top, bottom,
+    return (region, depth, rows, columns, count, mean_mm, mean_u, top, bottom,
             square_sum.astype(np.float64), carry, overlap, behind.astype(np.float64))
 
 
@@ -384,14 +489,18 @@ def warm_up() -> None:
     candidates(depth, depth, depth, depth, np.zeros((2, 2), np.int32), 0, True)
     labels, count, cut_depth, threshold = regions_of(depth, mask, 0, 2, 0, 2, 50, 32,
                                                      np.int16(20000))
-    one = np.ones(2, np.int64)
     region_pixels(labels, depth, 0, 0, count + 1, 2)
     players = np.zeros((2, 2), np.uint8)
     people_pixels(labels, depth, 0, 0, count + 1, 2, players, depth,
                   np.ones((2, 2), np.float32), depth, 200.0, 7)
-    write_players(players, one, one, one, one)
+    one = np.ones(2, np.int32)
+    write_players(players, one, one, one, np.ones(2, np.int64))
     follow_thresholds(np.ones((2, 2), np.float32), depth, players, 0.1, 30.0, 9.0, depth.copy(),
                       depth.copy(), True)
+    free_regions(depth, players, depth, 0, 2, 0, 2, 50, 32, np.int16(20000))
+    extent(players, players, np.ones(256, np.bool_))
+    border_pairs(labels, count, cut_depth, threshold, players, np.zeros((2, 2), np.int32), 0, 0,
+                 -90, 500, np.int16(50), np.int16(20000), 7)
     grown = np.zeros((2, 2), np.int64)
     reattach(grown, mask, cut_depth, threshold, np.ones(256, np.bool_), grown.copy())
     label4(mask)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from . import compiled
 from .config import MAX_PLAYERS
 from .regions import NO_READING, RegionStats, cuts, reattach_cut, surface_m2
 
@@ -91,7 +92,7 @@ class Grow:
         free = self._free_regions(depth_mm, players, window)
         if free is None:
             return None
-        pairs = self._border_pairs(free)
+        pairs = self._border_pairs(free, players)
         closed = self._closed(free)
         previous = self._previous[window]
         previous_pixels = is_eligible[previous] & (free.labels > 0)
@@ -130,12 +131,16 @@ class Grow:
                                      proven, regions.surface_m2)
         grown = owner[free.labels]
         # the pixels cut at a jump that still continue a grown region or a player join it
-        loose = np.flatnonzero((free.free & free.cut).ravel())
-        if loose.size:
-            grown_or_player = np.where(grown > 0, grown, free.players).ravel()
-            grown.ravel()[loose] = reattach_cut(loose, grown_or_player, is_eligible,
-                                                free.depth.ravel(), free.threshold.ravel(),
-                                                free.labels.shape)
+        if self.reference:
+            loose = np.flatnonzero((free.free & free.cut).ravel())
+            if loose.size:
+                grown_or_player = np.where(grown > 0, grown, free.players).ravel()
+                grown.ravel()[loose] = reattach_cut(loose, grown_or_player, is_eligible,
+                                                    free.depth.ravel(), free.threshold.ravel(),
+                                                    free.labels.shape)
+        else:
+            compiled.reattach(np.where(grown > 0, grown, free.players), free.free & free.cut,
+                              free.depth, free.threshold, is_eligible, grown)
         self._commit(free, grown)
         return window
 
@@ -160,38 +165,61 @@ class Grow:
         three times that below (the feet); None when they have none."""
         c = self.config
         image_rows, image_columns = self.shape
-        theirs = is_eligible[players] | is_eligible[self._previous]
-        rows = np.flatnonzero(theirs.any(axis=1))
-        if rows.size == 0:
-            return None
-        columns = np.flatnonzero(theirs.any(axis=0))
+        if self.reference:
+            theirs = is_eligible[players] | is_eligible[self._previous]
+            rows = np.flatnonzero(theirs.any(axis=1))
+            if rows.size == 0:
+                return None
+            columns = np.flatnonzero(theirs.any(axis=0))
+            top, bottom, left, right = rows[0], rows[-1] + 1, columns[0], columns[-1] + 1
+        else:
+            top, bottom, left, right = compiled.extent(players, self._previous, is_eligible)
+            if bottom == 0:
+                return None
         nearest_mm = max(min([self.players[p].depth_mm for p in eligible
                               if self.players[p].depth_mm > 0] or [1000.0]) * 0.85, 500.0)
         margin_u = int(c.grow_margin_m * self.intrinsics.fx * 1000.0 / nearest_mm)
         margin_v = int(c.grow_margin_m * self.intrinsics.fy * 1000.0 / nearest_mm)
-        return (slice(max(rows[0] - margin_v, 0), min(rows[-1] + 1 + 3 * margin_v, image_rows)),
-                slice(max(columns[0] - margin_u, 0), min(columns[-1] + 1 + margin_u, image_columns)))
+        return (slice(max(top - margin_v, 0), min(bottom + 3 * margin_v, image_rows)),
+                slice(max(left - margin_u, 0), min(right + margin_u, image_columns)))
 
     def _free_regions(self, depth_mm: np.ndarray, players: np.ndarray, window
                       ) -> _FreeRegions | None:
+        """No one's pixels above the floor in the window, cut at depth jumps and labelled;
+        None when there are none. In one compiled pass (`compiled.free_regions`), or with
+        `reference` in numpy."""
         window_depth = depth_mm[window]
         window_players = players[window]
-        depth, threshold, cut = cuts(window_depth, self.config, self.reference)
-        free = (window_depth > 0) & (window_players == 0)
-        if self.floor is not None:
-            free &= window_depth <= self._floor_limit[window]
-        labels, count = ndimage.label(free & ~cut)
+        if self.reference:
+            depth, threshold, cut = cuts(window_depth, self.config, reference=True)
+            free = (window_depth > 0) & (window_players == 0)
+            if self.floor is not None:
+                free &= window_depth <= self._floor_limit[window]
+            labels, count = ndimage.label(free & ~cut)
+        else:
+            # without a floor the limit is 65535 everywhere: every reading is within it
+            depth, threshold, cut, free, labels, count = compiled.free_regions(
+                depth_mm, players, self._floor_limit, window[0].start, window[0].stop,
+                window[1].start, window[1].stop, self.config.jump_mm, self.config.jump_div,
+                NO_READING)
         if count == 0:
             return None
         return _FreeRegions(window, window_depth, window_players, depth, threshold, cut, free,
                             labels, count)
 
-    def _border_pairs(self, free: _FreeRegions) -> _BorderPairs:
+    def _border_pairs(self, free: _FreeRegions, players: np.ndarray) -> _BorderPairs:
         """Contact, nearness and revealed pixels between each region and its neighbours. Only
         pixels at the border of a region can have a neighbour that is not of it, so the pairs
-        are gathered for those alone."""
+        are gathered for those alone. In one compiled pass (`compiled.border_pairs`), or with
+        `reference` in numpy."""
         c = self.config
         labels, count = free.labels, free.count
+        if not self.reference:
+            contact, beside, revealed, links = compiled.border_pairs(
+                labels, count, free.depth, free.threshold, players, self._revealed_at,
+                free.window[0].start, free.window[1].start, self.frame - c.reveal_frames,
+                int(c.grow_reach_m * 1000), np.int16(c.jump_mm), NO_READING, _SLOTS)
+            return _BorderPairs(contact, beside, revealed, links if len(links) else None)
         bins = (count + 1) * _SLOTS
         h, w = labels.shape
         recent = self._revealed_at[free.window] >= self.frame - c.reveal_frames

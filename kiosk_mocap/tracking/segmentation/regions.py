@@ -115,8 +115,8 @@ class RegionStats:
             pixels = region_pixels(labels, depth_mm, box[0].start, box[1].start, count + 1,
                                    image_rows)
         self = cls.__new__(cls)
-        (self.index, self.region, self.depth, self.rows, columns, self.count, self.mean_mm,
-         mean_u, self.top, self.bottom, square_sum) = pixels[:11]
+        (self.region, self.depth, self.rows, columns, self.count, self.mean_mm, mean_u,
+         self.top, self.bottom, square_sum) = pixels[:10]
         self.bins = count + 1
         self.box = box
         self.width = labels.shape[1]
@@ -125,6 +125,11 @@ class RegionStats:
         self.__dict__.update(columns=columns, mean_u=mean_u,
                              surface_m2=square_sum * 1e-6 / (intrinsics.fx * intrinsics.fy))
         return self
+
+    @cached_property
+    def index(self) -> np.ndarray:
+        """Per pixel, its flat index in the box (`of_labels` leaves it to be asked for)."""
+        return (self.rows - self.box[0].start) * self.width + self.columns - self.box[1].start
 
     @cached_property
     def columns(self) -> np.ndarray:
