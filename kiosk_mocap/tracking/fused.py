@@ -1,8 +1,8 @@
 """The tracker's per-frame numpy glue fused into a few compiled passes (numba, as
-`compiled.py`): the person's depth image, the forest's part weighting, the skeleton prior's
+`compiled.py`): the person's depth image and points, the forest's part weighting, the skeleton prior's
 bone distances and re-weighting, the proposals' bookkeeping around the mean shift, and the
 joint filter. Each does the arithmetic of the numpy code it stands in for
-(`features.person_depth`, `TrackerModel._weighted`, `prior.skeleton_prior`,
+(`features.person_depth` and `pixel_points`, `TrackerModel._weighted`, `prior.skeleton_prior`,
 `proposals.propose`, `smoothing.JointFilter`), which stays as the reference
 (`Tracker(reference=True)`), in the same order: the same numbers bit for bit. Matrix
 products (whose order of sums the BLAS picks by the matrices' sizes) and numpy's exp stay
@@ -34,6 +34,19 @@ def person_depth(depth_mm, mask, background):
         for c in range(w):
             d = np.float32(depth_mm[r, c]) * mm
             out[r, c] = d if mask[r, c] and d > 0 else background
+    return out
+
+
+@_jit
+def pixel_points(depth_mm, rows, cols, cx, cy, fx, fy):
+    """(N, 3) camera-space metres of pixels (rows, cols), as `features.pixel_points`."""
+    n = rows.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        z = np.float64(depth_mm[rows[i], cols[i]]) / 1000.0
+        out[i, 0] = -(cols[i] - cx) * z / fx
+        out[i, 1] = -(rows[i] - cy) * z / fy
+        out[i, 2] = z
     return out
 
 
@@ -226,15 +239,65 @@ def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw
     return pushed, near, modes, ends, pair_modes, pair_conf, pair_left, cand, share
 
 
+@_jit
+def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothing, correction,
+                 prediction, jitter_radius, max_deviation):
+    """One frame of `smoothing.JointFilter.update` over the joints (J, 3): its history
+    (last_raw, filtered, trend, count) updated in place, the output returned; valid and
+    inferred (J,) as it works them out."""
+    out = np.empty_like(raw)
+    for j in range(raw.shape[0]):
+        if not valid[j]:
+            count[j] = 0
+            for k in range(3):
+                out[j, k] = raw[j, k]
+            continue
+        jitter = 2 * jitter_radius if inferred[j] else jitter_radius
+        max_dev = 2 * max_deviation if inferred[j] else max_deviation
+        d = raw[j] - filtered[j]
+        length = math.sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+        pull = length / jitter if length <= jitter else 1.0
+        new_f = np.empty(3)
+        new_t = np.empty(3)
+        for k in range(3):
+            if count[j] == 0:
+                new_f[k] = raw[j, k]
+            elif count[j] == 1:
+                new_f[k] = (raw[j, k] + last_raw[j, k]) * 0.5
+            else:
+                jittered = raw[j, k] * pull + filtered[j, k] * (1.0 - pull)
+                new_f[k] = jittered * (1.0 - smoothing) + \
+                    (filtered[j, k] + trend[j, k]) * smoothing
+            new_t[k] = 0.0 if count[j] == 0 else \
+                (new_f[k] - filtered[j, k]) * correction + trend[j, k] * (1.0 - correction)
+            out[j, k] = new_f[k] + new_t[k] * prediction
+        d = out[j] - raw[j]
+        dl = math.sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+        if dl > max_dev:
+            scale = max_dev / dl
+            for k in range(3):
+                out[j, k] = out[j, k] * scale + raw[j, k] * (1.0 - scale)
+        for k in range(3):
+            last_raw[j, k] = raw[j, k]
+            filtered[j, k] = new_f[k]
+            trend[j, k] = new_t[k]
+        count[j] += 1
+    return out
+
+
 def warm_up() -> None:
     """Compile the passes (or load them from numba's cache) on tiny inputs of the types a
     frame gives them, so that no frame waits for it (`compiled.warm_up`)."""
     person_depth(np.zeros((1, 1), np.uint16), np.ones((1, 1), bool), np.float32(10.0))
+    i1 = np.zeros(1, np.int64)
+    pixel_points(np.zeros((1, 1), np.uint16), i1, i1, 0.5, 0.5, 1.0, 1.0)
     f32 = np.ones((1, 3), np.float32)
     weigh_parts(f32.copy(), np.ones(3, np.float32))
     x = bone_exponents(f32, f32, f32, f32[:, :1].copy(), f32[:, :1].copy(), np.float32(-1))
     reweigh_limbs(f32, x, np.zeros(1, np.int64), np.float32(0.05), np.float32(1e-38))
-    i1 = np.zeros(1, np.int64)
     one = np.ones(1)
+    flags = np.ones(1, bool)
+    joint_filter(np.ones((1, 3)), flags, flags, np.ones((1, 3)), np.ones((1, 3)),
+                 np.ones((1, 3)), np.zeros(1, np.int64), 0.5, 0.5, 0.5, 0.05, 0.04)
     after_shift(np.ones((1, 3)), np.ones((4, 1)), np.ones((1, 1)), np.ones((1, 1)),
                 np.ones((4, 1, 3)), np.ones((4, 1)), one, one, one, one, i1, i1, i1, 0.1, 1)

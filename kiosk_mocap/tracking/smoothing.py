@@ -58,8 +58,11 @@ class JointFilter:
     """Holt double-exponential filter over (20, 3) joint positions with their states."""
 
     def __init__(self, parameters: SmoothParameters = PRESETS["default"],
-                 joints: int = JOINT_COUNT):
+                 joints: int = JOINT_COUNT, reference: bool = False):
+        """reference: the filter in numpy; otherwise one compiled pass
+        (`fused.joint_filter`), the same numbers."""
         self.p = parameters
+        self.reference = reference
         self.raw = np.zeros((joints, 3))
         self.filtered = np.zeros((joints, 3))
         self.trend = np.zeros((joints, 3))
@@ -74,6 +77,12 @@ class JointFilter:
         states = np.asarray(states)
         valid = (states != TrackingState.NOT_TRACKED) & np.isfinite(raw).all(axis=1) & \
             (raw != 0).any(axis=1)
+        if not self.reference:
+            from .fused import joint_filter
+            return joint_filter(np.ascontiguousarray(raw), valid,
+                                states == TrackingState.INFERRED, self.raw, self.filtered,
+                                self.trend, self.count, p.smoothing, p.correction,
+                                p.prediction, p.jitter_radius, p.max_deviation_radius)
         inferred = (states == TrackingState.INFERRED)[:, None]
         jitter = np.where(inferred, 2 * p.jitter_radius, p.jitter_radius)
         max_dev = np.where(inferred, 2 * p.max_deviation_radius, p.max_deviation_radius)

@@ -97,7 +97,7 @@ class Tracker:
         self.segmenter = segmenter or Segmenter(self.intrinsics, reference=reference)
         self.fit = SkeletonFit(self.intrinsics)
         params = smoothing_parameters(smoothing)
-        self.filter = JointFilter(params) if params is not None else None
+        self.filter = JointFilter(params, reference=reference) if params is not None else None
         self.max_points = max_points
         self.seeds = FULL_SEEDS
         self.budget = FrameBudget(budget_ms, max_points) if budget_ms > 0 else None
@@ -135,7 +135,14 @@ class Tracker:
         probs = m.part_probabilities(depth_m, rows, cols, self.intrinsics.fx,
                                      top_cut_m >= m.cut_width_m and m.cut_forest is not None,
                                      reference=self.reference)
-        return pixel_points(depth_mm, rows, cols, self.intrinsics), probs, step
+        if self.reference:
+            points = pixel_points(depth_mm, rows, cols, self.intrinsics)
+        else:
+            from .fused import pixel_points as compiled_points
+            i = self.intrinsics
+            points = compiled_points(depth_mm, rows, cols, float(i.cx), float(i.cy),
+                                     float(i.fx), float(i.fy))
+        return points, probs, step
 
     def push_m(self) -> np.ndarray:
         """(20,) the joints' push-in for this person: the model's, with the torso's

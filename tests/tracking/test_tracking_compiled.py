@@ -11,7 +11,7 @@ from kiosk_mocap.body.stage import StageOptions, build_sequence
 from kiosk_mocap.sensor.depth import DepthIntrinsics
 from kiosk_mocap.tracking import compiled, fused
 from kiosk_mocap.tracking import proposals as proposals_mod
-from kiosk_mocap.tracking.features import BACKGROUND_M, person_depth
+from kiosk_mocap.tracking.features import BACKGROUND_M, person_depth, pixel_points
 from kiosk_mocap.tracking.prior import predict, skeleton_prior
 from kiosk_mocap.tracking.model import TrackerModel
 from kiosk_mocap.tracking.proposals import mean_shift
@@ -180,7 +180,7 @@ def test_tracker_gives_the_reference_skeletons_on_a_640x480_render(model):
     for kernel in (compiled.forest_probabilities, compiled.mean_shift_rows, compiled.support,
                    compiled.part_weights, compiled.framed_image, fused.person_depth,
                    fused.weigh_parts, fused.bone_exponents, fused.reweigh_limbs,
-                   fused.after_shift):
+                   fused.after_shift, fused.joint_filter, fused.pixel_points):
         assert len(kernel.signatures) == 1, kernel.signatures
 
 
@@ -204,6 +204,10 @@ def test_the_fused_glue_gives_the_numpy_glues_numbers_bit_for_bit(model):
                                   person_depth(d, mask))
     points, probs, step = tracker.classify(d, mask)
     rows, cols = np.nonzero(mask[::step, ::step])
+    i = tracker.intrinsics
+    np.testing.assert_array_equal(fused.pixel_points(d, rows * step, cols * step, i.cx, i.cy,
+                                                     i.fx, i.fy),
+                                  pixel_points(d, rows * step, cols * step, i))
     dm = person_depth(d, mask)
     for cut_off in (False, True):                # the cut-off forest's share blended in
         np.testing.assert_array_equal(
@@ -245,3 +249,19 @@ def test_the_fused_glue_gives_the_numpy_glues_numbers_bit_for_bit(model):
             else:
                 np.testing.assert_array_equal(a, b)
     assert np.isfinite(ours[0]).all() and np.isfinite(ours[4]).any()
+
+
+def test_the_compiled_joint_filter_gives_the_numpy_ones_numbers():
+    from kiosk_mocap.tracking.smoothing import PRESETS, JointFilter
+    rng = np.random.default_rng(5)
+    walk = np.cumsum(rng.normal(0, 0.02, (60, 20, 3)), axis=0) + [0, 0, 2.5]
+    states = rng.choice([0, 1, 2], (60, 20), p=[0.1, 0.2, 0.7]).astype(np.uint8)
+    walk[rng.uniform(size=(60, 20)) < 0.05] = 0.0          # lost joints read as zeros
+    for params in PRESETS.values():
+        ours, theirs = JointFilter(params), JointFilter(params, reference=True)
+        for k, (pos, st) in enumerate(zip(walk, states)):
+            if k == 30:
+                ours.reset()
+                theirs.reset()
+            np.testing.assert_array_equal(ours.update(pos, st), theirs.update(pos, st))
+        np.testing.assert_array_equal(ours.count, theirs.count)
