@@ -1,9 +1,15 @@
 """The segmentation's per-pixel passes compiled with numba (`tracking.compiled` says where
-the compiled code is cached): the depth-jump cuts (`regions.cuts`), the rows each region
-spans (`regions.RegionStats`) and the players' sums (`tracks.Tracks._observe`), each one
-pass over its pixels where numpy makes several, with the numpy arithmetic in the numpy
-order: the same results to the bit. The numpy code stays beside each, the reference
-(`Segmenter(reference=True)`), which the tests compare these with."""
+the compiled code is cached): a frame's candidates and their box (`candidates`), their
+regions cut at depth jumps, labelled as scipy labels and the cut pixels joined back
+(`regions_of`: `jumps`, `label4`, `_joined`), the regions' statistics with what each pixel
+carries from the last frame (`people_pixels`, `region_pixels`), the player image
+(`write_players`), the players' sums (`player_sums`), the background's slow update and
+band (`follow_thresholds`) and the growing into the background (`extent`, `free_regions`,
+`border_pairs`, `reattach`). Each is one pass over its pixels where numpy makes several,
+with numpy's arithmetic in numpy's order (sums of integers, exact in float64 in any order,
+as integers): the same results to the bit. The numpy code stays beside each, the
+reference (`Segmenter(reference=True)`), which the tests compare these with; `warm_up`
+compiles them all for the types the segmenter passes."""
 
 from __future__ import annotations
 
@@ -185,59 +191,64 @@ def label4(mask):
 
 
 @_jit
+def _joined(owner, r, c, depth, threshold, joinable):
+    """The owner of the first 4-neighbour of pixel (r, c) (right, left, below, above) whose
+    depth it continues (|depth difference| <= its threshold) and whose owner is
+    `joinable`; 0 for none (`regions.reattach_cut`)."""
+    h, w = owner.shape
+    z = np.int32(depth[r, c])
+    limit = np.int32(threshold[r, c])
+    if c + 1 < w and joinable[owner[r, c + 1]] and abs(np.int32(depth[r, c + 1]) - z) <= limit:
+        return owner[r, c + 1]
+    if c > 0 and joinable[owner[r, c - 1]] and abs(np.int32(depth[r, c - 1]) - z) <= limit:
+        return owner[r, c - 1]
+    if r + 1 < h and joinable[owner[r + 1, c]] and abs(np.int32(depth[r + 1, c]) - z) <= limit:
+        return owner[r + 1, c]
+    if r > 0 and joinable[owner[r - 1, c]] and abs(np.int32(depth[r - 1, c]) - z) <= limit:
+        return owner[r - 1, c]
+    return 0
+
+
+@_jit
 def reattach(owner, loose, depth, threshold, joinable, out):
     """`regions.reattach_cut` over an image, into `out` (H, W): each `loose` pixel gets the
-    owner of its first 4-neighbour (right, left, below, above) whose depth it continues
-    (|depth difference| <= its threshold) and whose owner is `joinable`; 0 for none. The
-    owners are read from `owner`, not `out` (a loose neighbour joins nothing)."""
+    owner `_joined` finds for it in `owner` (read as it was: a loose neighbour joins
+    nothing)."""
     h, w = owner.shape
     for r in range(h):
         for c in range(w):
-            if not loose[r, c]:
-                continue
-            z = np.int32(depth[r, c])
-            limit = np.int32(threshold[r, c])
-            k = 0
-            if c + 1 < w and joinable[owner[r, c + 1]] and \
-                    abs(np.int32(depth[r, c + 1]) - z) <= limit:
-                k = owner[r, c + 1]
-            elif c > 0 and joinable[owner[r, c - 1]] and \
-                    abs(np.int32(depth[r, c - 1]) - z) <= limit:
-                k = owner[r, c - 1]
-            elif r + 1 < h and joinable[owner[r + 1, c]] and \
-                    abs(np.int32(depth[r + 1, c]) - z) <= limit:
-                k = owner[r + 1, c]
-            elif r > 0 and joinable[owner[r - 1, c]] and \
-                    abs(np.int32(depth[r - 1, c]) - z) <= limit:
-                k = owner[r - 1, c]
-            out[r, c] = k
+            if loose[r, c]:
+                out[r, c] = _joined(owner, r, c, depth, threshold, joinable)
 
 
 @_jit
 def regions_of(depth_mm, mask, r0, r1, c0, c1, jump_mm, jump_div, no_reading):
     """The pixels of `mask` in the box rows r0..r1-1, columns c0..c1-1 of the image, cut at
     depth jumps (`jumps`), labelled 4-connected (`label4`) and the cut ones joined to the
-    region they continue (`reattach`), as `people` and `first_sight` do it in numpy:
+    region they continue (`_joined`), as `people` and `first_sight` do it in numpy:
     (labels (r1 - r0, c1 - c0) int32, count, depth, threshold) of the box."""
     depth, threshold, cut = jumps(np.ascontiguousarray(depth_mm[r0:r1, c0:c1]), jump_mm,
                                   jump_div, no_reading)
     h, w = r1 - r0, c1 - c0
     whole = np.empty((h, w), np.bool_)
-    loose = np.empty((h, w), np.bool_)
-    any_loose = False
+    loose = np.empty(h * w, np.int64)          # the cut pixels of the mask: few
+    n = 0
     for r in range(h):
         for c in range(w):
-            inside = mask[r + r0, c + c0]
-            whole[r, c] = inside and not cut[r, c]
-            loose[r, c] = inside and cut[r, c]
-            any_loose |= loose[r, c]
+            inside, at_jump = mask[r + r0, c + c0], cut[r, c]
+            whole[r, c] = inside & (not at_jump)
+            if inside & at_jump:
+                loose[n] = r * w + c
+                n += 1
     labels, count = label4(whole)
-    if count and any_loose:
+    if count and n:
         joinable = np.ones(count + 1, np.bool_)
         joinable[0] = False
-        joined = labels.copy()
-        reattach(labels, loose, depth, threshold, joinable, joined)
-        labels = joined
+        joined = np.empty(n, np.int32)        # read from the labels as they were, then written
+        for i in range(n):
+            joined[i] = _joined(labels, loose[i] // w, loose[i] % w, depth, threshold, joinable)
+        for i in range(n):
+            labels[loose[i] // w, loose[i] % w] = joined[i]
     return labels, count, depth, threshold
 
 
