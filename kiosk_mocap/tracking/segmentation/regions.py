@@ -108,8 +108,9 @@ class RegionStats:
                   pixels: tuple | None = None) -> RegionStats:
         """The statistics of the labelled box `labels` (int32, 0 = none) of the image
         `depth_mm` (uint16, whole), all of them in one compiled pass
-        (`compiled.region_pixels`): the same values as the constructor's. `pixels`: that
-        pass's results, when they were computed already (`compiled.people_pixels`)."""
+        (`compiled.region_pixels`): the same values as the constructor's (the per-pixel
+        labels, rows and columns as int32). `pixels`: that pass's results, when they were
+        computed already (`compiled.people_pixels`)."""
         if pixels is None:
             from .compiled import region_pixels
             pixels = region_pixels(labels, depth_mm, box[0].start, box[1].start, count + 1,
