@@ -1,12 +1,13 @@
 """The tracker's per-frame numpy glue fused into a few compiled passes (numba, as
-`compiled.py`): the person's depth image and points, the forest's part weighting, the skeleton prior's
-bone distances and re-weighting, the proposals' bookkeeping around the mean shift, and the
-joint filter. Each does the arithmetic of the numpy code it stands in for
-(`features.person_depth` and `pixel_points`, `TrackerModel._weighted`, `prior.skeleton_prior`,
-`proposals.propose`, `smoothing.JointFilter`), which stays as the reference
-(`Tracker(reference=True)`), in the same order: the same numbers bit for bit. Matrix
-products (whose order of sums the BLAS picks by the matrices' sizes) and numpy's exp stay
-numpy's, called between the passes.
+`compiled.py`): the person's depth image and points, the forest's part weighting, the
+skeleton prior's bone distances and re-weighting, the proposals' bookkeeping after the mean
+shift, and the joint filter. Each does the arithmetic of the numpy code it stands in for
+(`features.person_depth` and `pixel_points`, `TrackerModel._weighted`,
+`prior.skeleton_prior`, `proposals.after_shift`, `smoothing.JointFilter`), which stays as
+the reference (`Tracker(reference=True)`), in the same order: the same numbers bit for bit
+(the modes' support summed as `compiled.support` sums it, as the compiled tracker did
+before). Matrix products (whose order of sums the BLAS picks by the matrices' sizes) and
+numpy's exp stay numpy's, called between the passes.
 
 numpy sums a contiguous row of 8 or more numbers pairwise (eight running sums, then a
 tree of them, `_row_sum`), fewer in order, and the rows of a column-major array in order;

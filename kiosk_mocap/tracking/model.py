@@ -61,7 +61,8 @@ class TrackerModel:
         """(N, classes) float32: the forest's probabilities, weighted per part; with cut_off
         (and a cut-off forest), the two forests' weighted probabilities averaged over their
         trees, each tree counting the same (two cut-off trees beside ten others do not
-        outweigh them). reference: the forests' numpy walk (`Forest.predict_reference`)."""
+        outweigh them). reference: the forests' numpy walk (`Forest.predict_reference`) and
+        weighting; otherwise the compiled ones (`fused.weigh_parts`), the same numbers."""
         if reference:
             def predict(forest: Forest) -> np.ndarray:
                 return self._weighted(forest.predict_reference(depth_m, rows, cols, focal))

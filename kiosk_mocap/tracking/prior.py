@@ -101,14 +101,15 @@ def skeleton_prior(points: np.ndarray, probs: np.ndarray, skeleton: np.ndarray |
     if not seen.any():
         return probs
     parts = LIMB_PARTS[seen]
+    start, end = skeleton[BONE_START[seen]], skeleton[BONE_END[seen]]
     from .fused import PAIRWISE_MOST, bone_exponents, reweigh_limbs
     if not reference and probs.dtype == np.float32 and len(parts) <= PAIRWISE_MOST:
-        p, a, axis = _about_centre(points, skeleton[BONE_START[seen]], skeleton[BONE_END[seen]])
+        p, a, axis = _about_centre(points, start, end)
         # the matrix products and the exp as numpy computes them, the rest in two passes
         x = bone_exponents(p, a, axis, p @ axis.T, p @ a.T, np.float32(-0.5 / sigma_m ** 2))
         return reweigh_limbs(np.ascontiguousarray(probs), np.exp(x, out=x), parts,
                              np.float32(floor), np.finfo(np.float32).tiny)
-    d2 = squared_bone_distances(points, skeleton[BONE_START[seen]], skeleton[BONE_END[seen]])
+    d2 = squared_bone_distances(points, start, end)
     gain = np.exp(d2 * np.float32(-0.5 / sigma_m ** 2)) + np.float32(floor)
     gain = gain.astype(probs.dtype)
     limb = probs[:, parts]

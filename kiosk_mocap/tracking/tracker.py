@@ -85,11 +85,12 @@ class Tracker:
                  reference: bool = False):
         """budget_ms > 0: the tracker keeps each frame near that many milliseconds by
         classifying fewer pixels and running fewer mean-shift seeds while it runs over
-        (`budget.FrameBudget`). reference: the numpy forest walk, mean shift and
-        segmentation passes (`Forest.predict_reference`, `proposals.mean_shift`,
-        `Segmenter(reference=True)`) instead of the compiled ones,
-        the same results more slowly; otherwise the compiled code is made ready here, so
-        that the first frame does not wait for it."""
+        (`budget.FrameBudget`). reference: the numpy forest walk, mean shift,
+        segmentation passes and the glue between them (`Forest.predict_reference`,
+        `proposals.mean_shift`, `Segmenter(reference=True)`, the numpy code `fused.py`
+        stands in for) instead of the compiled ones, the same results more slowly;
+        otherwise the compiled code is made ready here, so that the first frame does not
+        wait for it."""
         self.input_intrinsics = intrinsics
         self.halve = intrinsics.width >= 640
         self.intrinsics = half_intrinsics(intrinsics) if self.halve else intrinsics
