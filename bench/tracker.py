@@ -1,5 +1,6 @@
-"""Skeleton tracker speed: the compiled forest walk, mean shift and segmentation passes
-against the numpy implementation they replace, on the same frames in the same run, one core.
+"""Skeleton tracker speed: the compiled forest walk, mean shift, segmentation passes and the
+glue between the stages (`tracking/fused.py`) against the numpy implementation they
+replace, on the same frames in the same run, one core.
 
     python bench/tracker.py [--frames 90] [--width 640] [--model M] [--body S] [--distance M]
                             [--budget-ms N] [--hog]
