@@ -21,7 +21,7 @@ from realdata import DATA, full_set
 # the compiled passes
 KERNELS = ("candidates", "regions_of", "region_pixels", "people_pixels", "write_players",
            "follow_thresholds", "player_sums", "label4", "reattach", "jumps", "free_regions",
-           "extent", "border_pairs")
+           "extent", "border_pairs", "background_contact", "touching")
 # the state a frame leaves for the next
 STATE = ("background", "_lower", "_upper", "_floor_limit", "_revealed_at", "_suspect",
          "_released", "_previous")

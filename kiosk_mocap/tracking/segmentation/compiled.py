@@ -2,14 +2,15 @@
 the compiled code is cached): a frame's candidates and their box (`candidates`), their
 regions cut at depth jumps, labelled as scipy labels and the cut pixels joined back
 (`regions_of`: `jumps`, `label4`, `_joined`), the regions' statistics with what each pixel
-carries from the last frame (`people_pixels`, `region_pixels`), the player image
-(`write_players`), the players' sums (`player_sums`), the background's slow update and
-band (`follow_thresholds`) and the growing into the background (`extent`, `free_regions`,
-`border_pairs`, `reattach`). Each is one pass over its pixels where numpy makes several,
-with numpy's arithmetic in numpy's order (sums of integers, exact in float64 in any order,
-as integers): the same results to the bit. The numpy code stays beside each, the
-reference (`Segmenter(reference=True)`), which the tests compare these with; `warm_up`
-compiles them all for the types the segmenter passes."""
+carries from the last frame (`people_pixels`, `region_pixels`), the outlines' contact with
+the background and whom a piece touches (`background_contact`, `touching`), the player
+image (`write_players`), the players' sums (`player_sums`), the background's slow update
+and band (`follow_thresholds`) and the growing into the background (`extent`,
+`free_regions`, `border_pairs`, `reattach`). Each is one pass over its pixels where numpy
+makes several, with numpy's arithmetic in numpy's order (sums of integers, exact in
+float64 in any order, as integers): the same results to the bit. The numpy code stays
+beside each, the reference (`Segmenter(reference=True)`), which the tests compare these
+with; `warm_up` compiles them all for the types the segmenter passes."""
 
 from __future__ import annotations
 
@@ -454,6 +455,96 @@ def _region_pixels(labels, depth_mm, row0, col0, bins, image_rows, people, previ
 
 
 @_jit
+def background_contact(labels, r0, c0, region, rows, columns, chosen, depth_mm, background,
+                       jump_mm, jump_div, bins):
+    """`people.People._background_contact`'s counts: per region 0..bins-1 that is `chosen`,
+    the 4-neighbours of its pixels in the image that are of no region (`labels`, the box at
+    r0, c0) and of those the ones that continue the background (a reading within the jump
+    threshold of the pixel's and of the background's): (contact, outline) float64, counts
+    as numpy's bincounts add them."""
+    height, width = depth_mm.shape
+    h, w = labels.shape
+    outline = np.zeros(bins, np.int64)
+    contact = np.zeros(bins, np.int64)
+    for i in range(region.shape[0]):
+        k = region[i]
+        if not chosen[k]:
+            continue
+        r, c = rows[i], columns[i]
+        z = np.int32(depth_mm[r, c])
+        limit = z // jump_div + jump_mm
+        for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            rr, cc = r + dr, c + dc
+            if rr < 0 or rr >= height or cc < 0 or cc >= width:
+                continue
+            if 0 <= rr - r0 < h and 0 <= cc - c0 < w and labels[rr - r0, cc - c0] > 0:
+                continue
+            outline[k] += 1
+            reading = np.int32(depth_mm[rr, cc])
+            if reading > 0 and abs(reading - z) <= limit and \
+                    abs(np.float64(reading) - np.float64(background[rr, cc])) <= limit:
+                contact[k] += 1
+    return contact.astype(np.float64), outline.astype(np.float64)
+
+
+@_jit
+def _camera_point(i, rows, columns, depth, fx, fy, cx, cy):
+    """Region pixel i in camera space (m), as `people.People._touching_player` puts it."""
+    z = depth[i] / 1000.0
+    return (-(columns[i] - cx) * z / fx, -(rows[i] - cy) * z / fy, z)
+
+
+@_jit
+def touching(chosen, region, rows, columns, depth, owner, attach_m, fx, fy, cx, cy):
+    """`people.People._touching_player` of the regions `chosen` (bins,): the owner of the
+    nearest owned pixel (a sample of at most about 800 in the box attach_m around the
+    regions' own sample of about 64) within attach_m in 3D of them, 0 if none. The samples
+    are numpy's slices, the distances its arithmetic in its order (the mean depth a sum of
+    integers, exact in any order)."""
+    m = region.shape[0]
+    mine = np.empty(m, np.int64)
+    n = 0
+    for i in range(m):
+        if chosen[region[i]]:
+            mine[n] = i
+            n += 1
+    mine = mine[:n]
+    if n > 64:
+        mine = mine[::n // 64]
+    u0, u1, v0, v1 = columns[mine[0]], columns[mine[0]], rows[mine[0]], rows[mine[0]]
+    depth_sum = 0.0
+    for i in mine:
+        u0, u1 = min(u0, columns[i]), max(u1, columns[i])
+        v0, v1 = min(v0, rows[i]), max(v1, rows[i])
+        depth_sum += depth[i]
+    z = depth_sum / mine.shape[0] / 1000.0
+    mu = attach_m * fx / z
+    mv = attach_m * fy / z
+    near = np.empty(m, np.int64)
+    n = 0
+    for i in range(m):
+        if columns[i] > u0 - mu and columns[i] < u1 + mu and rows[i] > v0 - mv and \
+                rows[i] < v1 + mv and owner[region[i]] > 0:
+            near[n] = i
+            n += 1
+    if n == 0:
+        return 0
+    near = near[:n]
+    if n > 800:
+        near = near[::n // 800]
+    best, best_dist = 0, np.inf
+    for j in near:
+        bx, by, bz = _camera_point(j, rows, columns, depth, fx, fy, cx, cy)
+        dist = np.inf
+        for i in mine:
+            ax, ay, az = _camera_point(i, rows, columns, depth, fx, fy, cx, cy)
+            dist = min(dist, np.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2))
+        if dist < best_dist:
+            best, best_dist = j, dist
+    return owner[region[best]] if best_dist < attach_m else 0
+
+
+@_jit
 def write_players(players, rows, columns, region, owner):
     """players[row, column] = owner[region] for each region pixel whose region has one."""
     for i in range(region.shape[0]):
@@ -506,6 +597,10 @@ def warm_up() -> None:
                   np.ones((2, 2), np.float32), depth, 200.0, 7)
     one = np.ones(2, np.int32)
     write_players(players, one, one, one, np.ones(2, np.int64))
+    background_contact(labels, 0, 0, one, one, one, np.ones(count + 1, np.bool_), depth,
+                       np.ones((2, 2), np.float32), 50, 32, count + 1)
+    touching(np.ones(count + 1, np.bool_), one, one, one, np.ones(2), np.ones(count + 1, np.int64),
+             0.25, 285.0, 285.0, 160.0, 120.0)
     follow_thresholds(np.ones((2, 2), np.float32), depth, players, 0.1, 30.0, 9.0, depth.copy(),
                       depth.copy(), True)
     free_regions(depth, players, depth, 0, 2, 0, 2, 50, 32, np.int16(20000))

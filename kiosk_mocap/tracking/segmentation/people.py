@@ -224,7 +224,17 @@ class People:
     def _background_contact(self, depth_mm, regions: RegionStats, comps) -> np.ndarray:
         """Per component of `comps` (0 for the others): the fraction of its outline that
         continues the background around it (a neighbour that is not a candidate, has a
-        reading, and a similar depth)."""
+        reading, and a similar depth). In one compiled pass (`compiled.background_contact`),
+        or with `reference` in numpy."""
+        if not self.reference:
+            chosen = np.zeros(regions.bins, dtype=bool)
+            chosen[comps] = True
+            box = regions.box
+            contact, outline = compiled.background_contact(
+                regions.labels, box[0].start, box[1].start, regions.region, regions.rows,
+                regions.columns, chosen, depth_mm, self.background, self.config.jump_mm,
+                self.config.jump_div, regions.bins)
+            return contact / np.maximum(outline, 1)
         H, W = self.shape
         n = regions.bins - 1
         full = image_flat(regions.index, regions.box, regions.width, W)
@@ -312,8 +322,15 @@ class People:
 
     def _touching_player(self, comp, regions: RegionStats, owner) -> int:
         """The player (among components owned so far) with a point within attach_m of this
-        piece in 3D, the nearest if several; 0 if none. Samples keep it cheap."""
+        piece in 3D, the nearest if several; 0 if none. Samples keep it cheap. Compiled
+        (`compiled.touching`), or with `reference` in numpy."""
         i = self.intrinsics
+        if not self.reference:
+            chosen = np.zeros(regions.bins, dtype=bool)
+            chosen[comp] = True
+            return int(compiled.touching(chosen, regions.region, regions.rows, regions.columns,
+                                         regions.depth, owner, float(self.config.attach_m),
+                                         float(i.fx), float(i.fy), float(i.cx), float(i.cy)))
         region, columns, rows, depth = regions.region, regions.columns, regions.rows, regions.depth
         mine = np.flatnonzero(region == comp if np.isscalar(comp) else np.isin(region, comp))
         if mine.size > 64:

@@ -121,6 +121,7 @@ class RegionStats:
         self.bins = count + 1
         self.box = box
         self.width = labels.shape[1]
+        self.labels = labels                  # the box's, for passes that need neighbours
         self.intrinsics = intrinsics
         # the cached properties, from the same sums as theirs
         self.__dict__.update(columns=columns, mean_u=mean_u,
