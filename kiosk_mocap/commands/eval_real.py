@@ -9,11 +9,12 @@ below the SDK's hips (a desk, or the bottom of the image): the legs are then out
 
 The SDK defines its joints its own way (its Spine lies behind the body's surface, its hips
 nearer HipCenter), so an offset per joint is learned on half the people and measured on the
-other half, and the other way round (--calibration bone: linear in the joint's bone from its
-parent; camera: constant in the camera's axes; body: constant in the body's, from our
+other half, and the other way round (--calibration camera, the default: constant in the
+camera's axes; bone: linear in the joint's bone from its parent, which also takes out what
+the fit gets wrong the same way for everyone; body: constant in the body's axes, from our
 skeleton; none; several, comma-separated, score the same tracked frames each way). Printed
-per joint: the share within 10 cm of the SDK's joint, how often
-a joint in view was given (Tracked or Inferred), how often a Tracked one was within 10 cm.
+per joint: the share within 10 cm of the SDK's joint, how often a joint in view was given
+(Tracked or Inferred), how often a Tracked one was within 10 cm.
 """
 
 from __future__ import annotations
@@ -41,9 +42,9 @@ def add_parser(subparsers, name):
                         "empty depth; both (default)")
     p.add_argument("--cut-at-hips", action="store_true",
                    help="blank every row below the SDK's hips (the legs out of view)")
-    p.add_argument("--calibration", type=_calibrations, default=["bone"], metavar="C[,C...]",
-                   help="the per-joint offset learned on the other people: bone (default), "
-                        "camera, body or none; several, comma-separated, each apart")
+    p.add_argument("--calibration", type=_calibrations, default=["camera"], metavar="C[,C...]",
+                   help="the per-joint offset learned on the other people: camera (default), "
+                        "bone, body or none; several, comma-separated, each apart")
     p.add_argument("--every", type=whole_number(1), default=1, metavar="N",
                    help="only every Nth recording (in name order)")
     p.add_argument("--frames", type=whole_number(1), default=None, metavar="N",

@@ -11,9 +11,11 @@ before its children) and decides each joint:
   has about the length learned for this person (`length_ratio` times it, give or take
   `length_slack_m`), and it did not jump implausibly far from where it was Tracked in the
   previous frame (`max_step_m`).
-- **Inferred** — otherwise, when there is something to go on: another mode of its parts
-  that does fit (at about the learned length from its parent, near where the joint was in
-  the previous frame; the densest mode is sometimes a blob of mislabelled pixels elsewhere);
+- **Inferred** — otherwise, when there is something to go on: for a knee or ankle whose
+  proposal lies off its learned bone, the densest mode of its parts that lies on it
+  (`_best_fit`); another mode of its parts that does fit (at about the learned length from
+  its parent, near where the joint was in the previous frame; the densest mode is sometimes
+  a blob of mislabelled pixels elsewhere);
   else, while the joint was seen in the last `max_stale` frames, its offset to its parent
   from the previous frame (the previous frame as the prior), stretched to the learned bone
   length; after that, or with no previous frame, its proposal however uncertain (so a joint
@@ -29,7 +31,8 @@ joints are kept from falling below their height in the last whole frames
 (`_torso_not_below`); then HipCenter's proposal, the root's, is moved to its learned bone
 length below Spine where Spine and ShoulderCenter are sure (`_pelvis_below_spine`: an arm
 across the pelvis drags the lower torso's mode down; the trunk taken as upright where the
-view cuts the torso off), and the hips to their height below it.
+view cuts the torso off), and the hips to where they lie in the pelvis: below HipCenter
+along the trunk and either side of it along the shoulders' line (`_hips_in_pelvis`).
 
 Those are the fit's own states (they decide the priors and which bones are measured). What
 it *reports* is stricter, so that a joint reported Tracked is right: a Tracked joint is
@@ -37,16 +40,19 @@ reported Tracked only with `report_confidence_m2` of supporting surface, where t
 previous frames' proposals, moving on at their speed, put it (within `report_step_m` a
 sensor frame period since the last update: a service that skips frames looks farther);
 HipCenter also where Spine and ShoulderCenter are; the hips (no body part of their own,
-placed from HipCenter) only with HipCenter. The rest are reported Inferred, at the same
+placed from HipCenter) with HipCenter. The rest are reported Inferred, at the same
 positions.
 
-Bone lengths are learned per person: the median of the lengths measured between two Tracked
-joints over the first `learn_frames` measurements, then followed slowly (`follow`) by
-measurements within 25 % of the estimate only, so they stay stable over a take; `reset()`
-forgets them (a new person). Left and right are kept consistent: besides `resolve_sides`,
-when both sides' proposals of a pair still land on the same spot only the side that was
-there before keeps it, and a side flip of a limb's proposal is a jump away from where the
-joint was Tracked, so the joint keeps its place from the previous frame instead (Inferred).
+Bone lengths are learned per person, one per bone and its mirror (a person is left/right
+symmetric): the median of the lengths measured between two Tracked joints, on both sides,
+over the first `learn_frames` measurements (tested from `test_frames` on), then followed
+slowly (`follow`) by measurements within 25 % of the estimate only, so they stay stable
+over a take; a thigh and shin measured out of a body's proportion (`LEG_PROPORTION`) are
+not learned from; `reset()` forgets them (a new person). Left and right are kept
+consistent: besides `resolve_sides`, when both sides' proposals of a pair still land on the
+same spot only the side that was there before keeps it, and a side flip of a limb's
+proposal is a jump away from where the joint was Tracked, so the joint keeps its place from
+the previous frame instead (Inferred).
 """
 
 from __future__ import annotations
@@ -71,9 +77,10 @@ def _length(v: np.ndarray) -> float:
     return math.sqrt(v.dot(v))
 
 
-# The hips have no body part of their own: they are placed between the lower torso's and the
-# thigh's parts (`proposals.BOUNDARY`; their height then from HipCenter, `HIP_DROP`), often
-# 5-10 cm off, so they are reported Tracked only with HipCenter (`SkeletonFit._reported`).
+# The hips have no body part of their own: they are proposed between the lower torso's and
+# the thigh's parts (`proposals.BOUNDARY`), often 5-10 cm off, and placed from HipCenter
+# (`HIP_DROP`, `HIP_SPREAD`), so they are reported Tracked only with HipCenter
+# (`SkeletonFit._reported`).
 DERIVED = np.array([JOINT_NAMES.index("HipLeft"), JOINT_NAMES.index("HipRight")])
 
 _PAIRS = np.array([(j, int(MIRROR[j])) for j in range(JOINT_COUNT)
@@ -93,7 +100,7 @@ _SHOULDERS = (JOINT_NAMES.index("ShoulderLeft"), JOINT_NAMES.index("ShoulderRigh
 HIP_DROP = 0.36
 # How far the hips lie either side of HipCenter, across the trunk (the line of the
 # shoulders), as a share of the trunk: the median over the training motions (cmu_01), 0.325.
-# The hips are rigid in the pelvis; placing them there (`SkeletonFit._pelvis_below_spine`)
+# The hips are rigid in the pelvis; placing them there (`SkeletonFit._hips_in_pelvis`)
 # rather than on the boundary of the lower torso's and the thighs' parts keeps them off the
 # forest's left/right of the pelvis, which on real depth is no better than chance (the
 # boundary hips lie on either side of HipCenter about as often).
@@ -106,12 +113,13 @@ SECOND_CHOICE = np.array([n not in ("HipCenter", "Spine", "Head", "HipLeft", "Hi
 
 # The leg joints whose proposal is replaced by a mode of their parts that fits the learned
 # bone where it does not (`SkeletonFit._best_fit`): on real depth the densest mode of a
-# knee is often a blob on the thigh, 20-30 cm above it, while another mode lies on it
+# knee is often a blob on the thigh, 20-30 cm above it, while another mode lies on it (the
+# same for the arms or the feet made them worse there)
+REFIT = np.array([n.startswith(("Knee", "Ankle")) for n in JOINT_NAMES])
 # A thigh's length over its shin's: a bone pair measured outside it is not learned from
 # (`SkeletonFit._learn`). The Kinect SDK's are 1.05-1.28 for the four people of UTD-MHAD, the
 # synthetic performer's about 1.
 LEG_PROPORTION = (0.7, 1.6)
-REFIT = np.array([n.startswith(("Knee", "Ankle")) for n in JOINT_NAMES])
 
 
 # The torso's side axis is off by up to about 22 degrees (at a 45-degree heading it turns about
@@ -180,6 +188,8 @@ class FitConfig:
     max_step_m: float = 0.35        # farther from the last Tracked place: not used at all
     track_step_m: float = 0.35      # farther from the last Tracked place: not Tracked
     learn_frames: int = 15
+    # a learned length tests its bone from this many measurements on (both sides pooled: a
+    # few frames); until then any proposal passes
     test_frames: int = 5
     follow: float = 0.02
     same_spot_m: float = 0.06
@@ -411,8 +421,10 @@ class SkeletonFit:
         if not np.isfinite(length):
             length = _length(prop[_SHOULDER_CENTER] - prop[_SPINE]) + \
                 _length(prop[_SPINE] - prop[_HIP_CENTER])
+            if not np.isfinite(length):             # no HipCenter proposal
+                return False
         side = self._pelvis_side(prop, good, trunk)
-        if side is None or not np.isfinite(length):
+        if side is None:
             height = (prop[DERIVED] - prop[_HIP_CENTER]) @ trunk
             prop[DERIVED] -= (height + HIP_DROP * length)[:, None] * trunk[None, :]
             return False
@@ -621,7 +633,7 @@ class SkeletonFit:
         it (within `report_step_m` for each of the `frames` periods since the last update);
         HipCenter, placed below Spine (`_pelvis_below_spine`),
         also where Spine and ShoulderCenter are reported Tracked; the hips, placed from
-        HipCenter, only with it. Other Tracked joints are reported Inferred (their positions
+        HipCenter, only with it (and with it where placed in the pelvis). Other Tracked joints are reported Inferred (their positions
         are the same)."""
         c = self.config
         last, before = self._last_proposals
