@@ -196,20 +196,27 @@ def test_a_torso_cut_off_at_the_top_is_taken_as_upright(walk, top_cut_m, upright
     np.testing.assert_allclose(pos[hc], walk[40][sp] - fit.lengths[sp] * trunk, atol=1e-9)
 
 
-def test_hip_drop_is_the_training_motions_own():
-    """HIP_DROP against the training motions' true joints: the hips' depth below HipCenter
-    along the line from ShoulderCenter through Spine, per length of those two bones, median
-    over the frames with the trunk within 20 degrees of upright."""
-    shares = []
+def test_hip_drop_and_spread_are_the_training_motions_own():
+    """HIP_DROP and HIP_SPREAD against the training motions' true joints: the hips' depth
+    below HipCenter along the line from ShoulderCenter through Spine, and how far each lies
+    from it across the trunk along the shoulders' line, per length of those two bones,
+    medians over the frames with the trunk within 20 degrees of upright."""
+    drops, spreads = [], []
     for path in sorted(full_set("cmu").glob("cmu_01_*.bvh")):
         p = Motion.load(path).positions
         hc, sp, sc = (p[:, JOINT_INDEX[n]] for n in ("HipCenter", "Spine", "ShoulderCenter"))
         up = (sc - sp) / np.linalg.norm(sc - sp, axis=1, keepdims=True)
         trunk = np.linalg.norm(sp - hc, axis=1) + np.linalg.norm(sc - sp, axis=1)
-        tilt = np.degrees(np.arccos((sc - hc)[:, 1] / np.linalg.norm(sc - hc, axis=1)))
-        for h in DERIVED:
-            shares.append((-np.einsum("fi,fi->f", p[:, h] - hc, up) / trunk)[tilt < 20])
-    assert abs(np.median(np.concatenate(shares)) - HIP_DROP) < 0.01
+        upright = np.degrees(np.arccos((sc - hc)[:, 1] / np.linalg.norm(sc - hc, axis=1))) < 20
+        side = p[:, JOINT_INDEX["ShoulderLeft"]] - p[:, JOINT_INDEX["ShoulderRight"]]
+        side -= np.einsum("fi,fi->f", side, up)[:, None] * up
+        side /= np.linalg.norm(side, axis=1, keepdims=True)
+        for h, sign in zip(DERIVED, (1.0, -1.0)):
+            d = p[:, h] - hc
+            drops.append((-np.einsum("fi,fi->f", d, up) / trunk)[upright])
+            spreads.append((sign * np.einsum("fi,fi->f", d, side) / trunk)[upright])
+    assert abs(np.median(np.concatenate(drops)) - HIP_DROP) < 0.01
+    assert abs(np.median(np.concatenate(spreads)) - HIP_SPREAD) < 0.01
 
 
 def _candidates(j, modes, shares):
@@ -464,25 +471,6 @@ def test_both_sides_on_one_limb_take_the_side_blind_modes(walk):
                            np.array([-1.0, 0.0, 0.0]), pairs, right)
     np.testing.assert_allclose(pos[[l, r]], truth[[l, r]])
     np.testing.assert_allclose(c[[l, r]], [0.003, 0.004])
-
-
-def test_hip_spread_is_the_training_motions_own():
-    """HIP_SPREAD against the training motions' true joints: how far each hip lies from
-    HipCenter across the trunk along the shoulders' line, per length of the trunk's two
-    bones, median over the frames with the trunk within 20 degrees of upright."""
-    shares = []
-    for path in sorted(full_set("cmu").glob("cmu_01_*.bvh")):
-        p = Motion.load(path).positions
-        hc, sp, sc = (p[:, JOINT_INDEX[n]] for n in ("HipCenter", "Spine", "ShoulderCenter"))
-        up = (sc - sp) / np.linalg.norm(sc - sp, axis=1, keepdims=True)
-        trunk = np.linalg.norm(sp - hc, axis=1) + np.linalg.norm(sc - sp, axis=1)
-        tilt = np.degrees(np.arccos((sc - hc)[:, 1] / np.linalg.norm(sc - hc, axis=1)))
-        side = p[:, JOINT_INDEX["ShoulderLeft"]] - p[:, JOINT_INDEX["ShoulderRight"]]
-        side -= np.einsum("fi,fi->f", side, up)[:, None] * up
-        side /= np.linalg.norm(side, axis=1, keepdims=True)
-        for h, sign in zip(DERIVED, (1.0, -1.0)):
-            shares.append((sign * np.einsum("fi,fi->f", p[:, h] - hc, side) / trunk)[tilt < 20])
-    assert abs(np.median(np.concatenate(shares)) - HIP_SPREAD) < 0.01
 
 
 def test_hips_on_the_wrong_sides_are_placed_in_the_pelvis(walk):
