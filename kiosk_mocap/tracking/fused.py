@@ -160,39 +160,57 @@ def _pushed(x, y, z, push):
 
 
 @_jit
+def _distance(m, a, b):
+    """|m[a] - m[b]| of rows of (K, 3), summed as numpy sums a row of three."""
+    dx, dy, dz = m[a, 0] - m[b, 0], m[a, 1] - m[b, 1], m[a, 2] - m[b, 2]
+    return math.sqrt((dx * dx + dy * dy) + dz * dz)
+
+
+@_jit
 def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw, push_m,
                 blend, boundary_joints, pairs, pair_right, separation, joints):
     """What `proposals.propose` makes of the mean shift's modes (J + 2B + P, K, 3) and
-    densities, as it does in numpy: each joint's densest mode and its support within two
-    bandwidths, the BOUNDARY joints placed along their parts' line, pushed in; the
-    boundary ends; the pairs' side-blind candidates (`proposals.pair_candidates`); every
-    seed's mode pushed in and its share of the densest. blend (J,) nan: not learned."""
+    densities, as it does in numpy (`proposals.after_shift`): each joint's densest mode
+    and its support within two bandwidths, the BOUNDARY joints placed along their parts'
+    line, pushed in; the boundary ends; the pairs' side-blind candidates
+    (`proposals.pair_candidates`); every seed's mode pushed in and its share of the
+    densest. blend (J,) nan: not learned. Scalar loops throughout: numba compiles them in
+    a fraction of the time its array expressions take."""
     k_count = seed_modes.shape[1]
     rows = every.shape[0] - pairs.shape[0]
     b_count = boundary_joints.shape[0]
     p_count = pairs.shape[0]
     # the densest mode of every row of the joints and the boundary parts (first of equals)
-    all_modes = np.empty((rows, 3))
+    modes = np.empty((joints, 1, 3))
+    ends = np.empty((b_count, 2, 3))
     for j in range(rows):
         best = 0
         for s in range(1, k_count):
             if seed_dens[j, s] > seed_dens[j, best]:
                 best = s
-        all_modes[j] = seed_modes[j, best]
-    modes = all_modes[:joints].copy()
-    ends = all_modes[joints:].copy().reshape(b_count, 2, 3)
-    near = support(points, every, modes.reshape(joints, 1, 3), 2 * bandwidth)[:, 0]
+        for k in range(3):
+            if j < joints:
+                modes[j, 0, k] = seed_modes[j, best, k]
+            else:
+                ends[(j - joints) // 2, (j - joints) % 2, k] = seed_modes[j, best, k]
+    radius = np.empty(joints)
+    for j in range(joints):
+        radius[j] = 2 * bandwidth[j]
+    near = support(points, every, modes, radius)[:, 0]
     for b in range(b_count):
         share = blend[boundary_joints[b]]
         if not math.isfinite(share):
             continue
-        line = ends[b, 0] + share * (ends[b, 1] - ends[b, 0])
+        line = np.empty(3)
+        for k in range(3):
+            line[k] = ends[b, 0, k] + share * (ends[b, 1, k] - ends[b, 0, k])
         if math.isfinite(line[0]) and math.isfinite(line[1]) and math.isfinite(line[2]):
-            modes[boundary_joints[b]] = line
+            for k in range(3):
+                modes[boundary_joints[b], 0, k] = line[k]
     pushed = np.empty((joints, 3))
     for j in range(joints):
-        pushed[j, 0], pushed[j, 1], pushed[j, 2] = _pushed(modes[j, 0], modes[j, 1],
-                                                           modes[j, 2], push_m[j])
+        pushed[j, 0], pushed[j, 1], pushed[j, 2] = _pushed(modes[j, 0, 0], modes[j, 0, 1],
+                                                           modes[j, 0, 2], push_m[j])
     # the pairs: the densest mode and the densest of those farther than `separation`
     pair_modes = np.full((p_count, 2, 3), np.nan)
     for p in range(p_count):
@@ -201,28 +219,27 @@ def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw
         for s in range(1, k_count):
             if dens[s] > dens[first]:
                 first = s
-        pair_modes[p, 0] = m[first]
         second, top = 0, -1.0
         for s in range(k_count):
-            d = math.sqrt(((m[s, 0] - m[first, 0]) * (m[s, 0] - m[first, 0])
-                           + (m[s, 1] - m[first, 1]) * (m[s, 1] - m[first, 1]))
-                          + (m[s, 2] - m[first, 2]) * (m[s, 2] - m[first, 2]))
-            value = dens[s] if d > separation else -1.0
+            value = dens[s] if _distance(m, s, first) > separation else -1.0
             if value > top:
                 second, top = s, value
-        d = math.sqrt(((m[second, 0] - m[first, 0]) * (m[second, 0] - m[first, 0])
-                       + (m[second, 1] - m[first, 1]) * (m[second, 1] - m[first, 1]))
-                      + (m[second, 2] - m[first, 2]) * (m[second, 2] - m[first, 2]))
-        if d > separation and dens[second] > 0:
-            pair_modes[p, 1] = m[second]
-    sl = support(points, wl, pair_modes, 2 * pair_bw)
-    sr = support(points, wr, pair_modes, 2 * pair_bw)
-    pair_conf = sl + sr
+        for k in range(3):
+            pair_modes[p, 0, k] = m[first, k]
+            if _distance(m, second, first) > separation and dens[second] > 0:
+                pair_modes[p, 1, k] = m[second, k]
+    pair_radius = np.empty(p_count)
+    for p in range(p_count):
+        pair_radius[p] = 2 * pair_bw[p]
+    sl = support(points, wl, pair_modes, pair_radius)
+    sr = support(points, wr, pair_modes, pair_radius)
+    pair_conf = np.empty((p_count, 2))
     pair_left = np.empty((p_count, 2))
     for p in range(p_count):
         push = 0.5 * (push_m[pairs[p]] + push_m[pair_right[p]])
         for e in range(2):
-            c = pair_conf[p, e]
+            c = sl[p, e] + sr[p, e]
+            pair_conf[p, e] = c
             pair_left[p, e] = sl[p, e] / max(c, 1e-12) if c > 0 else 0.5
             pair_modes[p, e, 0], pair_modes[p, e, 1], pair_modes[p, e, 2] = _pushed(
                 pair_modes[p, e, 0], pair_modes[p, e, 1], pair_modes[p, e, 2], push)
@@ -237,7 +254,15 @@ def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw
             cand[j, s, 0], cand[j, s, 1], cand[j, s, 2] = _pushed(
                 seed_modes[j, s, 0], seed_modes[j, s, 1], seed_modes[j, s, 2], push_m[j])
             share[j, s] = seed_dens[j, s] / top
-    return pushed, near, modes, ends, pair_modes, pair_conf, pair_left, cand, share
+    return (pushed, near, modes.reshape(joints, 3), ends, pair_modes, pair_conf, pair_left,
+            cand, share)
+
+
+@_jit
+def _distance2(a, b, j):
+    """|a[j] - b[j]| of rows of two (J, 3), summed as numpy sums a row of three."""
+    dx, dy, dz = a[j, 0] - b[j, 0], a[j, 1] - b[j, 1], a[j, 2] - b[j, 2]
+    return math.sqrt((dx * dx + dy * dy) + dz * dz)
 
 
 @_jit
@@ -255,8 +280,7 @@ def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothi
             continue
         jitter = 2 * jitter_radius if inferred[j] else jitter_radius
         max_dev = 2 * max_deviation if inferred[j] else max_deviation
-        d = raw[j] - filtered[j]
-        length = math.sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+        length = _distance2(raw, filtered, j)
         pull = length / jitter if length <= jitter else 1.0
         new_f = np.empty(3)
         new_t = np.empty(3)
@@ -272,8 +296,7 @@ def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothi
             new_t[k] = 0.0 if count[j] == 0 else \
                 (new_f[k] - filtered[j, k]) * correction + trend[j, k] * (1.0 - correction)
             out[j, k] = new_f[k] + new_t[k] * prediction
-        d = out[j] - raw[j]
-        dl = math.sqrt((d[0] * d[0] + d[1] * d[1]) + d[2] * d[2])
+        dl = _distance2(out, raw, j)
         if dl > max_dev:
             scale = max_dev / dl
             for k in range(3):
