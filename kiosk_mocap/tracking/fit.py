@@ -91,6 +91,7 @@ _LEG_CHAINS = [tuple(JOINT_NAMES.index(f"{part}{side}") for part in ("Knee", "An
               for side in ("Left", "Right")]
 _HIP_CENTER, _SPINE, _SHOULDER_CENTER = _TORSO
 _SHOULDERS = (JOINT_NAMES.index("ShoulderLeft"), JOINT_NAMES.index("ShoulderRight"))
+_FEET = np.array([n.startswith("Foot") for n in JOINT_NAMES])
 
 # How far the hips lie below HipCenter along the trunk (the line from ShoulderCenter through
 # Spine), as a share of the trunk (the bones HipCenter-Spine-ShoulderCenter): the median over
@@ -189,7 +190,9 @@ class FitConfig:
     track_step_m: float = 0.35      # farther from the last Tracked place: not Tracked
     learn_frames: int = 15
     # a learned length tests its bone from this many measurements on (both sides pooled: a
-    # few frames); until then any proposal passes
+    # few frames), the feet's from `learn_frames` (a bone of a few cm, as long as its ends'
+    # noise: tested from 5, 0.62 of the feet within 10 cm on the validation walks were
+    # reported Tracked, against 0.74); until then any proposal passes
     test_frames: int = 5
     follow: float = 0.02
     same_spot_m: float = 0.06
@@ -526,7 +529,8 @@ class SkeletonFit:
         # a prior from the previous frame, while it is fresh (the joint was seen recently)
         prior = np.zeros(JOINT_COUNT, bool) if prev is None else \
             (self.previous_states > 0) & (self.stale < c.max_stale)
-        learned = np.array([len(s) >= c.test_frames for s in self._samples])
+        learned = np.array([len(s) >= (c.learn_frames if _FEET[j] else c.test_frames)
+                            for j, s in enumerate(self._samples)])
         guessed = np.zeros(JOINT_COUNT, bool)
         lo, hi = c.length_ratio
         for j in range(JOINT_COUNT):

@@ -117,9 +117,9 @@ def test_the_bone_calibration_learns_an_offset_along_and_off_the_bone():
 
 # Floors a little under what the subset gives (docs/tracking.md, "Real depth"), with the
 # constant offsets (the bone calibration's 12 numbers a joint want more than the subset's 160
-# frames a fold: 0.788 / 0.784 here, torso 0.95): all joints 0.800 from the first frame,
-# 0.797 after an empty room (0.735 / 0.748 before the hips were placed in the pelvis and the
-# legs' bones made symmetric); torso 0.97; Tracked right 0.93 (0.87-0.88 before). Cut at the
+# frames a fold: 0.780 / 0.778 here, torso 0.95): all joints 0.794 from the first frame,
+# 0.793 after an empty room (0.735 / 0.748 before the hips were placed in the pelvis and the
+# legs' bones made symmetric); torso 0.97; Tracked right 0.92 (0.87-0.88 before). Cut at the
 # hips: upper-body joints given in every frame, 0.80 of them within 10 cm; the legs all
 # NotTracked.
 FLOOR_ALL, FLOOR_TORSO, FLOOR_TRACKED = 0.78, 0.95, 0.90
