@@ -7,7 +7,7 @@ path-only; where the person is cut off at the bottom, their depth continued belo
 or more off, whose part probabilities are weighted against the parts' rarity in training
 (`TrackerModel.part_probabilities`); the limb parts' probabilities are shared out anew by
 the skeleton the last two frames' fits predict (`prior.skeleton_prior`); `proposals.propose`
-turns them into joint proposals; `fit.resolve_sides` puts the limbs' left and right right by
+turns them into joint proposals; `sides.resolve_sides` puts the limbs' left and right right by
 where they lie across the torso; the `SkeletonFit` assembles the skeleton with its tracking
 states; the SDK's joint filter smooths it. The torso's push-in is scaled to the person's
 pelvis width, learned over their frames (`Tracker.push_m`). 640x480 depth is tracked at
@@ -31,7 +31,8 @@ from ..skeleton import JOINT_COUNT, JOINT_NAMES, TrackingState
 from .bottom_cut import bottom_cut_rows, continue_below
 from .budget import FULL_SEEDS, FrameBudget
 from .features import BACKGROUND_M, person_depth, pixel_points, top_cut_width
-from .fit import SkeletonFit, resolve_sides
+from .fit import SkeletonFit
+from .sides import resolve_sides
 from .model import TrackerModel
 from .prior import LEAD, predict, skeleton_prior
 from .proposals import PAIR_RIGHT, PAIRS, propose, quantiles

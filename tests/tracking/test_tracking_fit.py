@@ -398,7 +398,7 @@ def _pairs():
 
 
 def test_sides_are_put_right_by_where_the_limbs_lie(walk):
-    from kiosk_mocap.tracking.fit import resolve_sides
+    from kiosk_mocap.tracking.sides import resolve_sides
     pairs, right = _pairs()
     truth = walk[30]
     left_dir = np.array([-1.0, 0.0, 0.0])        # facing the sensor: their left is at -X
@@ -431,7 +431,7 @@ def test_sides_are_put_right_by_where_the_limbs_lie(walk):
 def test_feet_a_stride_apart_need_more_to_change_sides(inverted_m, swapped):
     """The left foot 40 cm nearer the sensor than the right and `inverted_m` to its right:
     swapped only beyond 0.05 + 0.4 x 0.4 = 0.21 m (the side axis may be 22 degrees off)."""
-    from kiosk_mocap.tracking.fit import resolve_sides
+    from kiosk_mocap.tracking.sides import resolve_sides
     pairs, right = _pairs()
     left_dir = np.array([-1.0, 0.0, 0.0])
     prop = np.zeros((20, 3))
@@ -455,7 +455,7 @@ def test_feet_a_stride_apart_need_more_to_change_sides(inverted_m, swapped):
 
 
 def test_both_sides_on_one_limb_take_the_side_blind_modes(walk):
-    from kiosk_mocap.tracking.fit import resolve_sides
+    from kiosk_mocap.tracking.sides import resolve_sides
     pairs, right = _pairs()
     truth = walk[30]
     k = list(pairs).index(JOINT_INDEX["ShoulderLeft"])
