@@ -13,6 +13,8 @@ passes, the implementation before the compiled ones). Both are timed per frame (
 update: segmentation, forest, prior, proposals, fit, filter), with the stages inside and
 the rest; the joints they give are compared. The process is pinned to one core, with one
 thread for numpy's BLAS and numba. The issue's target: a median of at most 8 ms per frame.
+A pure-Python loop is timed before and after: this machine's speed moves 2.5x within
+minutes, and the milliseconds are to be read with it (the ratio holds).
 
 --budget-ms N: then a third run, the tracker with that budget (`Tracker(budget_ms=N)`);
 with --hog, while another process spins on the same core (the tracker gets about half of
@@ -110,6 +112,16 @@ def joints(frames) -> tuple[np.ndarray, np.ndarray]:
     return np.array([f.positions for f in frames]), np.array([f.states for f in frames])
 
 
+def python_loop_s() -> float:
+    """Seconds for 10 million additions in pure Python: how fast the machine is right now
+    (on these machines it moves 2.5x within minutes with nothing else running), to read a
+    run's milliseconds by."""
+    t, total = time.perf_counter(), 0
+    for i in range(10_000_000):
+        total += i
+    return time.perf_counter() - t
+
+
 def hog(cpu: int) -> subprocess.Popen:
     """A process spinning on `cpu`, at the tracker's priority."""
     return subprocess.Popen([sys.executable, "-c", "import os\nos.sched_setaffinity(0, {%d})\n"
@@ -150,6 +162,7 @@ def main() -> None:
     for s in (fs, rs):
         for v in s.times.values():
             v.clear()
+    loop_before = python_loop_s()
     ft, rt, fo, ro, fc, rc = [], [], [], [], [], []
     for f in frames:                 # frame by frame, so that the machine's moments hit both
         a, b = run(fast, [f], current, fs, fc)
@@ -158,10 +171,12 @@ def main() -> None:
         a, b = run(ref, [f], current, rs, rc)
         rt += a
         ro += b
+    loop_after = python_loop_s()
     med = statistics.median
     fm, rm = med(ft), med(rt)
     print(f"tracker {args.width}x{args.width * 3 // 4} (tracked at 320x240), {n} frames, one core "
-          f"(cpu {cpu}), load {os.getloadavg()[0]:.2f}:")
+          f"(cpu {cpu}), load {os.getloadavg()[0]:.2f}, the machine's speed: 10 million "
+          f"Python additions in {loop_before:.2f} s before, {loop_after:.2f} s after:")
     print(f"  compiled (Tracker)        {ms(ft)}")
     print(f"  reference (numpy, before) {ms(rt)}")
     print(f"  ratio {rm / fm:.2f}x faster (medians); target <= {TARGET_MS:g} ms: "
