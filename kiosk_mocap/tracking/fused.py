@@ -160,9 +160,9 @@ def _pushed(x, y, z, push):
 
 
 @_jit
-def _distance(m, a, b):
-    """|m[a] - m[b]| of rows of (K, 3), summed as numpy sums a row of three."""
-    dx, dy, dz = m[a, 0] - m[b, 0], m[a, 1] - m[b, 1], m[a, 2] - m[b, 2]
+def _distance(a, i, b, j):
+    """|a[i] - b[j]| of rows of (K, 3) arrays, summed as numpy sums a row of three."""
+    dx, dy, dz = a[i, 0] - b[j, 0], a[i, 1] - b[j, 1], a[i, 2] - b[j, 2]
     return math.sqrt((dx * dx + dy * dy) + dz * dz)
 
 
@@ -221,12 +221,12 @@ def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw
                 first = s
         second, top = 0, -1.0
         for s in range(k_count):
-            value = dens[s] if _distance(m, s, first) > separation else -1.0
+            value = dens[s] if _distance(m, s, m, first) > separation else -1.0
             if value > top:
                 second, top = s, value
         for k in range(3):
             pair_modes[p, 0, k] = m[first, k]
-            if _distance(m, second, first) > separation and dens[second] > 0:
+            if _distance(m, second, m, first) > separation and dens[second] > 0:
                 pair_modes[p, 1, k] = m[second, k]
     pair_radius = np.empty(p_count)
     for p in range(p_count):
@@ -259,13 +259,6 @@ def after_shift(points, every, wl, wr, seed_modes, seed_dens, bandwidth, pair_bw
 
 
 @_jit
-def _distance2(a, b, j):
-    """|a[j] - b[j]| of rows of two (J, 3), summed as numpy sums a row of three."""
-    dx, dy, dz = a[j, 0] - b[j, 0], a[j, 1] - b[j, 1], a[j, 2] - b[j, 2]
-    return math.sqrt((dx * dx + dy * dy) + dz * dz)
-
-
-@_jit
 def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothing, correction,
                  prediction, jitter_radius, max_deviation):
     """One frame of `smoothing.JointFilter.update` over the joints (J, 3): its history
@@ -280,7 +273,7 @@ def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothi
             continue
         jitter = 2 * jitter_radius if inferred[j] else jitter_radius
         max_dev = 2 * max_deviation if inferred[j] else max_deviation
-        length = _distance2(raw, filtered, j)
+        length = _distance(raw, j, filtered, j)
         pull = length / jitter if length <= jitter else 1.0
         new_f = np.empty(3)
         new_t = np.empty(3)
@@ -296,7 +289,7 @@ def joint_filter(raw, valid, inferred, last_raw, filtered, trend, count, smoothi
             new_t[k] = 0.0 if count[j] == 0 else \
                 (new_f[k] - filtered[j, k]) * correction + trend[j, k] * (1.0 - correction)
             out[j, k] = new_f[k] + new_t[k] * prediction
-        dl = _distance2(out, raw, j)
+        dl = _distance(out, j, raw, j)
         if dl > max_dev:
             scale = max_dev / dl
             for k in range(3):
