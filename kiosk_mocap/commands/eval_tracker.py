@@ -78,6 +78,9 @@ def add_parser(subparsers, name):
     p.add_argument("--lead-in", choices=("empty", "none", "both"), default="both",
                    help="empty: the empty room for half a second first; none: the performer "
                         "in view from the first frame; both (default): each, measured apart")
+    p.add_argument("--frame-gaps", type=whole_number(1, 10), default=1, metavar="MAX",
+                   help="track frames 1 to MAX sensor periods apart at random, told when each "
+                        "was taken, as a busy service does (default 1: every frame)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     return p
 
@@ -106,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
             for case in cases:
                 t = evaluate_case(motion, case, model, width=args.width, frames=args.frames,
                                   lead_in=LEAD_IN_FRAMES[lead_in], smoothing=args.smoothing,
-                                  score_range=tuple(args.score_range))
+                                  score_range=tuple(args.score_range),
+                                  frame_gaps=args.frame_gaps)
                 total.merge(t)
                 r = t.report()
                 per_case.append({"motion": str(path), "distance": case.distance,
@@ -126,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
                           "sensor_height": args.sensor_height, "tilt_deg": args.tilt,
                           "score_range": args.score_range, "width": args.width,
                           "smoothing": args.smoothing, "lead_in": args.lead_in,
-                          "model": args.model or "shipped"}
+                          "frame_gaps": args.frame_gaps, "model": args.model or "shipped"}
     if args.json:
         json.dump(report, sys.stdout, indent=1)
         print()

@@ -34,7 +34,7 @@ from ..body.stage import StageOptions, build_sequence
 from ..skeleton import JOINT_COUNT, JOINT_INDEX, JOINT_NAMES, TrackingState
 from .model import TrackerModel
 from .segmentation import Segmenter
-from .tracker import Tracker
+from .tracker import FRAME_S, Tracker
 
 HIT_M = 0.10
 TORSO_JOINTS = np.array([JOINT_INDEX[n] for n in ("HipCenter", "Spine", "ShoulderCenter")])
@@ -173,8 +173,10 @@ def in_view(joints: np.ndarray, intrinsics, lo: float = 0.5, hi: float = 4.5) ->
 
 def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 320,
                   frames: int | None = None, lead_in: int = 15, smoothing: str = "default",
-                  score_range: tuple[float, float] = (1.5, 3.5), time_segmentation: bool = True
-                  ) -> Tally:
+                  score_range: tuple[float, float] = (1.5, 3.5), time_segmentation: bool = True,
+                  frame_gaps: int = 1) -> Tally:
+    """frame_gaps > 1: the tracker sees frames 1 to frame_gaps sensor periods apart at random
+    (a busy service that skips frames), told when each was taken; otherwise every frame."""
     seq = build_sequence(motion, StageOptions(distance=case.distance, yaw_deg=case.yaw_deg,
                                               body=case.body, noise=case.noise, seed=case.seed,
                                               sensor_height=case.sensor_height,
@@ -184,14 +186,14 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
     alone = Segmenter(tracker.intrinsics) if time_segmentation else None
     empty = render_people(seq.background, [])
     tally = Tally()
-    for _ in range(lead_in):
+    for k in range(lead_in):
         mm = sense(empty.depth, empty.cos, seq.camera, seq.model, seq.noise, seq.rng).mm
-        tracker.update(mm)
+        tracker.update(mm, k * FRAME_S)
         if alone is not None:
             alone.update(tracker.tracking_frame(mm))
     count = seq.frame_count if frames is None else min(frames, seq.frame_count)
     hip = JOINT_INDEX["HipCenter"]
-    for k in range(count):
+    for k in frames_seen(count, frame_gaps, case.seed):
         f = seq.frame(k)
         if alone is not None:
             # the segmentation alone, on the frame as the tracker sees it (halved from 640x480:
@@ -200,7 +202,7 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
             alone.update(tracker.tracking_frame(f.mm))
             tally.segment_s.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        out = tracker.update(f.mm)
+        out = tracker.update(f.mm, (lead_in + k) * FRAME_S)
         tally.track_s.append(time.perf_counter() - t0)
         truth = f.joints[0]
         if not (score_range[0] <= truth[hip, 2] <= score_range[1]):
@@ -208,6 +210,16 @@ def evaluate_case(motion: Motion, case: Case, model: TrackerModel, width: int = 
         tally.add(truth, out.positions, out.smoothed, out.states, in_view(truth, intr),
                   cut_at_top=bool((f.person[0] == 1).any()))
     return tally
+
+
+def frames_seen(count: int, frame_gaps: int, seed: int) -> list[int]:
+    """The frames of `count` a tracker sees: every one, or from the first on, each 1 to
+    `frame_gaps` frames after the last at random."""
+    if frame_gaps <= 1:
+        return list(range(count))
+    gaps = np.random.default_rng(seed).integers(1, frame_gaps + 1, count)
+    seen = np.concatenate([[0], np.cumsum(gaps)])
+    return [int(k) for k in seen[seen < count]]
 
 
 def cases_grid(distances, yaws, bodies, noise: bool, seed: int = 0, sensor_height: float = 0.8,

@@ -260,7 +260,7 @@ def test_eval_tracker_runs_every_option_its_help_offers(capsys):
     options = {"--distances": "2.2", "--yaws": "10", "--bodies": "average", "--sensor-height": "0.9",
                "--tilt": "2", "--noise": "none", "--score-range": "0.5,6", "--frames": "3",
                "--model": str(SHIPPED), "--smoothing": "none", "--width": "640",
-               "--lead-in": "none"}
+               "--lead-in": "none", "--frame-gaps": "2"}
     parser = eval_tracker.add_parser(__import__("argparse").ArgumentParser().add_subparsers(),
                                      "eval-tracker")
     offered = {s for a in parser._actions for s in a.option_strings if s.startswith("--")}
@@ -271,7 +271,7 @@ def test_eval_tracker_runs_every_option_its_help_offers(capsys):
     assert r["settings"]["width"] == 640 and r["settings"]["noise"] == "none"
     assert r["settings"]["bodies"] == ["average"] and r["settings"]["smoothing"] == "none"
     assert r["frames"] > 0 and r["median_segment_ms"] > 0
-    assert list(r["by_lead_in"]) == ["none"]
+    assert list(r["by_lead_in"]) == ["none"] and r["settings"]["frame_gaps"] == 2
     assert main(args) == 0                       # and the printed table
     out = capsys.readouterr().out
     assert "HipCenter" in out and "Traceback" not in out

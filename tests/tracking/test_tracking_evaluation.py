@@ -46,3 +46,12 @@ def test_in_view_by_projection():
     intr = kinect_intrinsics(320)
     joints = np.array([[0.0, 0.0, 2.0], [0.0, 5.0, 2.0], [0.0, 0.0, 6.0], [np.nan, 0, 2]])
     assert in_view(joints, intr).tolist() == [True, False, False, False]
+
+
+def test_frames_seen_by_a_busy_tracker_come_one_to_max_periods_apart():
+    from kiosk_mocap.tracking.evaluation import frames_seen
+    assert frames_seen(5, 1, 0) == [0, 1, 2, 3, 4]
+    seen = frames_seen(300, 3, 7)
+    gaps = np.diff(seen)
+    assert seen[0] == 0 and seen[-1] >= 297 and set(gaps) == {1, 2, 3}
+    assert frames_seen(300, 3, 7) == seen                          # the case's seed, the same
