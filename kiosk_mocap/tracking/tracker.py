@@ -32,11 +32,11 @@ from .bottom_cut import bottom_cut_rows, continue_below
 from .budget import FULL_SEEDS, FrameBudget
 from .features import BACKGROUND_M, person_depth, pixel_points, top_cut_width
 from .fit import SkeletonFit
-from .sides import resolve_sides
 from .model import TrackerModel
 from .prior import LEAD, predict, skeleton_prior
 from .proposals import PAIR_RIGHT, PAIRS, propose, quantiles
 from .segmentation import Segmenter
+from .sides import resolve_sides
 from .smoothing import PRESETS, JointFilter, SmoothParameters
 
 FRAME_S = 1 / 30           # the sensor's frame period
