@@ -201,7 +201,6 @@ class SkeletonFit:
         for j in range(JOINT_COUNT):
             self._samples[j] = self._samples[min(j, int(MIRROR[j]))]
         self._side: np.ndarray | None = None     # the shoulders' line, last frame it was seen
-        self._hips_placed = False                # this frame's hips placed in the pelvis
         self.previous: np.ndarray | None = None
         self.earlier: np.ndarray | None = None               # the frame before previous
         self.previous_states = np.zeros(JOINT_COUNT, np.uint8)
@@ -464,8 +463,8 @@ class SkeletonFit:
         self._torso_not_below(prop, up, head_cut)
         upright = up if top_cut_m >= c.torso_cut_m else None
         self._pelvis_below_spine(prop, good, upright)
-        self._hips_placed = self._hips_in_pelvis(prop, good, upright)
-        if self._hips_placed:
+        hips_placed = self._hips_in_pelvis(prop, good, upright)
+        if hips_placed:
             # the hips placed in the pelvis: as sure as HipCenter
             conf[DERIVED], have[DERIVED], good[DERIVED] = conf[_HIP_CENTER], \
                 have[_HIP_CENTER], good[_HIP_CENTER]
@@ -543,7 +542,7 @@ class SkeletonFit:
         self.stale[guessed] = np.maximum(self.stale[guessed], c.max_stale)
         self.earlier, self.previous = self.previous, pos.copy()
         self.previous_states = states.copy()
-        reported = self._reported(states, prop, conf, frames)
+        reported = self._reported(states, prop, conf, frames, hips_placed)
         self._gap = frames
         return pos, reported
 
@@ -574,14 +573,14 @@ class SkeletonFit:
         return frames / self._gap
 
     def _reported(self, states: np.ndarray, prop: np.ndarray, conf: np.ndarray,
-                  frames: float = 1.0) -> np.ndarray:
+                  frames: float = 1.0, hips_placed: bool = False) -> np.ndarray:
         """The states to report: Tracked only for a proposal with `report_confidence_m2` of
         support where the two previous frames' proposals, moving on at their speed, predict
         it (within `report_step_m` for each of the `frames` periods since the last update);
-        HipCenter, placed below Spine (`_pelvis_below_spine`),
-        also where Spine and ShoulderCenter are reported Tracked; the hips, placed from
-        HipCenter, only with it (and with it where placed in the pelvis). Other Tracked joints are reported Inferred (their positions
-        are the same)."""
+        HipCenter, placed below Spine (`_pelvis_below_spine`), also where Spine and
+        ShoulderCenter are reported Tracked; the hips, placed from HipCenter, only with it
+        (and with it whenever `hips_placed` in the pelvis, `_hips_in_pelvis`). Other Tracked
+        joints are reported Inferred (their positions are the same)."""
         c = self.config
         last, before = self._last_proposals
         predicted = last + self.ahead(frames) * (last - before)         # nan: not both seen
@@ -591,7 +590,7 @@ class SkeletonFit:
         tracked = states == TrackingState.TRACKED
         sure = tracked & (conf >= c.report_confidence_m2) & (step <= window)
         sure[_HIP_CENTER] |= tracked[_HIP_CENTER] & sure[_SPINE] & sure[_SHOULDER_CENTER]
-        sure[DERIVED] = (tracked[DERIVED] if self._hips_placed else sure[DERIVED]) & \
+        sure[DERIVED] = (tracked[DERIVED] if hips_placed else sure[DERIVED]) & \
             sure[_HIP_CENTER]
         out = states.copy()
         out[tracked & ~sure] = TrackingState.INFERRED
