@@ -23,6 +23,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ..errors import InputError
 from .features import BACKGROUND_M, flat_image, pixel_scale, probe_features
 
 FORMAT = "kiosk-mocap tracker model 1"
@@ -140,9 +141,11 @@ class Forest:
             self.feature, walk_thresholds(self.threshold).view(np.int32), self.left,
             self.right, self.leaf, self.roots, bits)
         if too_far >= 0:
-            raise ValueError(f"a tree too large for the compiled walk: a node "
-                             f"{too_far} nodes after its tree's root, at most "
-                             f"{2 ** (32 - bits) - 1} with a pool of {len(self.pool)}")
+            raise InputError(f"the tracker model has a tree too large for the compiled walk: "
+                             f"a node {too_far} nodes after its tree's root, at most "
+                             f"{2 ** (32 - bits) - 1} with a pool of {len(self.pool)}",
+                             hint="train it with a smaller --depth or --pool "
+                                  "(kiosk-mocap train-tracker)")
         return WalkTable(table, roots, bits)
 
     def predict_reference(self, depth_m: np.ndarray, rows: np.ndarray, cols: np.ndarray,
