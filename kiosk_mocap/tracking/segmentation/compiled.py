@@ -358,6 +358,9 @@ def extent(players, previous, chosen):
                 c1 = max(c1, c + 1)
     return r0, r1, c0, c1
 
+# how many arrays `region_pixels` returns; `people_pixels` returns more after them
+REGION_ARRAYS = 10
+
 
 @_jit
 def region_pixels(labels, depth_mm, row0, col0, bins, image_rows):
@@ -378,7 +381,7 @@ def region_pixels(labels, depth_mm, row0, col0, bins, image_rows):
 def people_pixels(labels, depth_mm, row0, col0, bins, image_rows, previous, previous_depth,
                   background, upper, gate_mm, slots):
     """`region_pixels`, and in the same pass what `people` reads off the last frame and the
-    background per pixel: (... the 10 of `region_pixels`, the player each pixel carries
+    background per pixel: (... the `REGION_ARRAYS` of `region_pixels`, the player each pixel carries
     from the last frame (`previous`, 0 where its depth moved by more than gate_mm from
     `previous_depth`), int32; per region the pixels carrying each player (bins, slots); per
     region the pixels read farther than `upper` or where the background is unknown,

@@ -156,7 +156,7 @@ class People:
                 c.temporal_gate_mm, MAX_PLAYERS + 1)
             regions = RegionStats.of_labels(labels, depth_mm, count, box, image_rows,
                                             self.intrinsics, pixels)
-            previous, overlap, behind = pixels[10:]
+            previous, overlap, behind = pixels[compiled.REGION_ARRAYS:]
             return regions, previous, overlap, behind / np.maximum(regions.count, 1)
         box_candidates = candidates[box]
         box_depth = depth_mm[box]

@@ -111,13 +111,13 @@ class RegionStats:
         (`compiled.region_pixels`): the same values as the constructor's (the per-pixel
         labels, rows and columns as int32). `pixels`: that pass's results, when they were
         computed already (`compiled.people_pixels`)."""
+        from .compiled import REGION_ARRAYS, region_pixels
         if pixels is None:
-            from .compiled import region_pixels
             pixels = region_pixels(labels, depth_mm, box[0].start, box[1].start, count + 1,
                                    image_rows)
         self = cls.__new__(cls)
         (self.region, self.depth, self.rows, columns, self.count, self.mean_mm, mean_u,
-         self.top, self.bottom, square_sum) = pixels[:10]
+         self.top, self.bottom, square_sum) = pixels[:REGION_ARRAYS]
         self.bins = count + 1
         self.box = box
         self.width = labels.shape[1]
